@@ -1,0 +1,70 @@
+"""Exertion of the three-parameter critical-power model (the report's).
+
+Rate of exertion, the reciprocal of the time to exhaustion (eq. 11)::
+
+    R(P) = (Pm - P0) (P - P0) / (A (Pm - P))      [1/s]
+
+negative below critical power (recovery).  Exertion after segment i is the
+Lindley recursion ``E_i = max(0, E_{i-1} + R(P_i) t_i)`` with E_0 = 0; the
+rider is exhausted when it exceeds 1.  That is the same test as the MATLAB
+``isExhaustion`` (any window sum of ``R t`` above 1): the largest window sum
+that ends at segment k is ``max(0, E_k)``.
+
+References
+----------
+.. [1] ECMI Modelling Week 2009, group 10, eqs. (10)-(14), ``isExhaustion``.
+.. [2] S. Gordon, Sports Engineering 8(2), 81-90, 2005.
+.. [3] R. H. Morton, "A 3-parameter critical power model", Ergonomics 39,
+   611-619, 1996.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+
+def exertion_rate(power_w, *, pmax_w, cp_w, awc_j):
+    """Rate of exertion R(P) [1/s], eq. (11); defined for P < Pm.
+
+    Raises
+    ------
+    InputError
+        Where power reaches the maximum power Pm (infinite rate).
+    """
+    p = np.asarray(power_w, dtype=float)
+    if np.any(p >= pmax_w):
+        i = int(np.argmax(np.ravel(p >= pmax_w)))
+        raise InputError(f"segment {i + 1}: power {np.ravel(p)[i]:g} W reaches the maximum power {pmax_w:g} W")
+    return (pmax_w - cp_w) * (p - cp_w) / (awc_j * (pmax_w - p))
+
+
+def rider_exertion_rate(power_w, rider):
+    """`exertion_rate` with the fatigue fields of a `Rider`."""
+    return exertion_rate(power_w, pmax_w=rider.pmax_w, cp_w=rider.cp_w, awc_j=rider.awc_j)
+
+
+def cumulative_exertion(increments):
+    """Exertion after each segment, ``E_i = max(0, E_{i-1} + x_i)``, E_0 = 0.
+
+    Vectorised closed form of the Lindley recursion:
+    ``E_i = S_i - min(0, min_{j<=i} S_j)`` with ``S`` the partial sums.
+
+    Parameters
+    ----------
+    increments : array_like
+        ``R(P_i) t_i`` per segment [-].
+    """
+    x = np.asarray(increments, dtype=float)
+    s = np.cumsum(x)
+    floor = np.minimum(np.minimum.accumulate(s), 0.0)
+    return s - floor
+
+
+def exertion_recursive(increments):
+    """The same as `cumulative_exertion`, as the plain loop (reference)."""
+    e, out = 0.0, []
+    for x in np.asarray(increments, dtype=float):
+        e = max(0.0, e + x)
+        out.append(e)
+    return np.array(out)

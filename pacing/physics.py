@@ -1,0 +1,133 @@
+"""Steady-state power balance of a cyclist (pure numpy functions).
+
+The report's equation (7), with no acceleration and no wind::
+
+    P = m g (c_r + s) v + 1/2 rho c_wA v^3
+
+For P > 0 the cubic has exactly one positive root for every slope s: the
+polynomial is negative at v = 0 and, whatever the sign of its linear
+coefficient, crosses zero once on v > 0.  For P = 0 it has a positive root
+only on a descent steeper than the rolling resistance (s < -c_r), the
+terminal speed ``sqrt(-2 m g (c_r + s) / (rho c_wA))``.
+
+References
+----------
+.. [1] ECMI Modelling Week 2009, group 10, eq. (7) and MATLAB ``vel_i``.
+.. [2] J. C. Martin et al., "Validation of a mathematical model for road
+   cycling power", J. Appl. Biomech. 14, 276-291, 1998.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+
+def depressed_cubic_root(a, b, power_w):
+    """Positive root v of ``a v^3 + b v - P = 0`` for a > 0, P >= 0.
+
+    With ``p = b / a``, ``Q = P / a`` and ``r = sqrt(|p| / 3)``,
+    ``c = Q / (2 r^3)``, the real root is ``2 r sinh(asinh(c) / 3)`` for
+    p > 0, ``2 r cosh(acosh(c) / 3)`` (c > 1) or ``2 r cos(acos(c) / 3)``
+    (c <= 1) for p < 0, and ``cbrt(Q)`` for p = 0: forms without the
+    cancellation of Cardano's sum of cube roots.  One Newton step polishes
+    the result.  Where no positive root exists (P = 0 and b >= 0) the result
+    is NaN.
+
+    Parameters
+    ----------
+    a : array_like
+        Cubic coefficient, 1/2 rho c_wA [kg/m].
+    b : array_like
+        Linear coefficient, m g (c_r + s) [N].
+    power_w : array_like
+        Power [W].
+    """
+    a, b, q = (np.asarray(x, dtype=float) for x in (a, b, power_w))
+    p = b / a  # v^3 + p v - Q = 0
+    Q = q / a
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        r = np.sqrt(np.abs(p) * (1.0 / 3.0))
+        c = Q / (2.0 * r * r * r)
+        # every branch is evaluated on the whole array: cheaper than masks
+        t = np.where(
+            p > 0,
+            np.sinh(np.arcsinh(c) / 3.0),
+            np.where(c <= 1.0, np.cos(np.arccos(np.minimum(c, 1.0)) / 3.0),
+                     np.cosh(np.arccosh(np.maximum(c, 1.0)) / 3.0)),
+        )
+        v = 2.0 * r * t
+        if (p == 0).any():
+            v = np.where(p == 0, np.cbrt(Q), v)
+        # one Newton step polishes the last bits; at the largest root
+        # 3 v^2 + p > 0, so the step is well defined.
+        v2 = v * v
+        v = v - (v2 * v + p * v - Q) / (3.0 * v2 + p)
+    stuck = (q <= 0) & (b >= 0)
+    if stuck.any():
+        v = np.where(stuck, np.nan, v)
+    return v
+
+
+def speed_from_power(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_ms2=9.81):
+    """Steady speed [m/s] at power `power_w` [W] on slope `slope` [-].
+
+    Parameters
+    ----------
+    power_w : array_like
+        Power at the wheel [W], >= 0.
+    slope : array_like
+        Slope s [-] (the report's tan of the road angle).
+    mass_kg, crr, cda_m2, rho_kg_m3, g_ms2 : float or array_like
+        Total mass [kg], rolling coefficient [-], drag area [m^2], air
+        density [kg/m^3], gravity [m/s^2].
+
+    Returns
+    -------
+    numpy.ndarray
+        The unique positive root of eq. (7) [m/s].
+
+    Raises
+    ------
+    InputError
+        For negative or non-finite power, or a segment where the rider would
+        stop (zero power where gravity does not beat rolling resistance);
+        the message names the first such segment (1-based).
+    """
+    power = np.asarray(power_w, dtype=float)
+    s = np.asarray(slope, dtype=float)
+    if not (np.isfinite(power).all() and (power >= 0).all()):
+        flat_p = np.ravel(np.broadcast_to(power, np.broadcast_shapes(power.shape, s.shape)))
+        i = int(np.argmax(~np.isfinite(flat_p) | (flat_p < 0)))
+        raise InputError(f"segment {i + 1}: power must be finite and non-negative, got {flat_p[i]!r}")
+    a = 0.5 * rho_kg_m3 * cda_m2
+    b = mass_kg * g_ms2 * (crr + s)
+    v = depressed_cubic_root(a, b, power)
+    if not (v > 0).all():
+        i = int(np.argmax(~(v > 0).ravel()))
+        pw = np.ravel(np.broadcast_to(power, v.shape))[i]
+        sl = np.ravel(np.broadcast_to(s, v.shape))[i]
+        raise InputError(f"segment {i + 1}: the rider would stop (power {pw:g} W on slope {sl:.4f})")
+    return v
+
+
+def power_from_speed(speed_ms, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_ms2=9.81):
+    """Power [W] needed to hold `speed_ms` [m/s] on `slope` [-], eq. (7).
+
+    May be negative on a descent: the rider would have to brake.
+    """
+    v = np.asarray(speed_ms, dtype=float)
+    s = np.asarray(slope, dtype=float)
+    return mass_kg * g_ms2 * (crr + s) * v + 0.5 * rho_kg_m3 * cda_m2 * v**3
+
+
+def rider_speed(power_w, slope, rider):
+    """`speed_from_power` with the physics fields of a `Rider`."""
+    return speed_from_power(power_w, slope, mass_kg=rider.mass_kg, crr=rider.crr, cda_m2=rider.cda_m2,
+                            rho_kg_m3=rider.rho_kg_m3, g_ms2=rider.g_ms2)
+
+
+def rider_power(speed_ms, slope, rider):
+    """`power_from_speed` with the physics fields of a `Rider`."""
+    return power_from_speed(speed_ms, slope, mass_kg=rider.mass_kg, crr=rider.crr, cda_m2=rider.cda_m2,
+                            rho_kg_m3=rider.rho_kg_m3, g_ms2=rider.g_ms2)

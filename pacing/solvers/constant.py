@@ -1,0 +1,50 @@
+"""Constant power: the report's baseline (critical power), or the best constant.
+
+References
+----------
+.. [1] ECMI Modelling Week 2009, group 10, section 3 (constant 435 W is the
+   critical power, T_2 = 1:29:10 on the report's track).
+"""
+from __future__ import annotations
+
+import time
+
+from scipy.optimize import brentq
+
+from ..errors import InputError, SolveError
+from ..simulate import simulate
+
+
+def solve(course, rider, *, power_w: float | None = None, best: bool = False, **_ignored):
+    """Ride at one power throughout.
+
+    Parameters
+    ----------
+    power_w : float, optional
+        The power [W]; default the critical power ``rider.cp_w``.
+    best : bool
+        Instead, the highest constant power whose maximum exertion is 1
+        (found by Brent's method on ``max E(P) - 1``).
+    """
+    t0 = time.perf_counter()
+    if best:
+        f = lambda p: simulate(course, rider, p).max_exertion - 1.0  # noqa: E731
+        hi = rider.pmax_w * (1 - 1e-9)
+        if f(hi) <= 0:
+            power_w = hi
+        else:
+            power_w = brentq(f, rider.cp_w, hi, xtol=1e-10, rtol=1e-14)
+    elif power_w is None:
+        power_w = rider.cp_w
+    if not power_w > 0:
+        raise InputError(f"constant power must be positive, got {power_w!r}")
+    result = simulate(course, rider, float(power_w), method="constant")
+    result.wall_time_s = time.perf_counter() - t0
+    if result.max_exertion > 1.0 + 1e-9:
+        result.success = False
+        result.status = 1
+        result.message = f"constant {power_w:g} W exhausts the rider (max exertion {result.max_exertion:.4f})"
+    else:
+        result.message = f"constant {power_w:.6g} W" + (" (best constant)" if best else "")
+    result.extras["constant_power_w"] = float(power_w)
+    return result
