@@ -30,9 +30,11 @@ def depressed_cubic_root(a, b, power_w):
     ``c = Q / (2 r^3)``, the real root is ``2 r sinh(asinh(c) / 3)`` for
     p > 0, ``2 r cosh(acosh(c) / 3)`` (c > 1) or ``2 r cos(acos(c) / 3)``
     (c <= 1) for p < 0, and ``cbrt(Q)`` for p = 0: forms without the
-    cancellation of Cardano's sum of cube roots.  One Newton step polishes
-    the result.  Where no positive root exists (P = 0 and b >= 0) the result
-    is NaN.
+    cancellation of Cardano's sum of cube roots.  Where ``|p|`` is so small
+    against ``Q**(2/3)`` that ``c`` exceeds 1e30 (or overflows, or p = 0)
+    the root is ``cbrt(Q)`` to within a relative 2e-20 (``sqrt(-p)`` if
+    Q = 0).  One Newton step polishes the result.  Where no positive root
+    exists (P = 0 and b >= 0) the result is NaN.
 
     Parameters
     ----------
@@ -57,8 +59,13 @@ def depressed_cubic_root(a, b, power_w):
                      np.cosh(np.arccosh(np.maximum(c, 1.0)) / 3.0)),
         )
         v = 2.0 * r * t
-        if (p == 0).any():
-            v = np.where(p == 0, np.cbrt(Q), v)
+        # p = 0 (c = inf), or |p| so small that r**3 underflows (c = inf, or
+        # 0/0 = NaN when also Q = 0).  For Q > 0, v**3 + p v = Q is then
+        # v = cbrt(Q) (1 - p / (3 Q**(2/3))), and c > 1e30 bounds that
+        # correction by 3 (2e30)**(-2/3) < 2e-20; for Q = 0, v = sqrt(-p).
+        huge = ~(c <= 1e30)
+        if huge.any():
+            v = np.where(huge, np.where(Q > 0, np.cbrt(Q), np.sqrt(-p)), v)
         # one Newton step polishes the last bits; at the largest root
         # 3 v^2 + p > 0, so the step is well defined.
         v2 = v * v
@@ -90,24 +97,35 @@ def speed_from_power(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_m
     Raises
     ------
     InputError
-        For negative or non-finite power, or a segment where the rider would
-        stop (zero power where gravity does not beat rolling resistance);
-        the message names the first such segment (1-based).
+        For negative or non-finite power, a non-finite slope, or a segment
+        where the rider would stop (zero power where gravity does not beat
+        rolling resistance); the message names the first such segment
+        (1-based).  Also for non-positive mass, gravity, drag area or air
+        density.
     """
     power = np.asarray(power_w, dtype=float)
     s = np.asarray(slope, dtype=float)
+    shape = np.broadcast_shapes(power.shape, s.shape)
     if not (np.isfinite(power).all() and (power >= 0).all()):
-        flat_p = np.ravel(np.broadcast_to(power, np.broadcast_shapes(power.shape, s.shape)))
+        flat_p = np.ravel(np.broadcast_to(power, shape))
         i = int(np.argmax(~np.isfinite(flat_p) | (flat_p < 0)))
-        raise InputError(f"segment {i + 1}: power must be finite and non-negative, got {flat_p[i]!r}")
-    a = 0.5 * rho_kg_m3 * cda_m2
-    b = mass_kg * g_ms2 * (crr + s)
+        raise InputError(f"segment {i + 1}: power must be finite and non-negative, got {float(flat_p[i])!r}")
+    if not np.isfinite(s).all():
+        flat_s = np.ravel(np.broadcast_to(s, shape))
+        i = int(np.argmax(~np.isfinite(flat_s)))
+        raise InputError(f"segment {i + 1}: slope must be finite, got {float(flat_s[i])!r}")
+    a = 0.5 * np.asarray(rho_kg_m3, dtype=float) * np.asarray(cda_m2, dtype=float)
+    mg = np.asarray(mass_kg, dtype=float) * np.asarray(g_ms2, dtype=float)
+    if not (np.isfinite(a).all() and np.isfinite(mg).all() and (a > 0).all() and (mg > 0).all()):
+        raise InputError("mass, gravity, drag area and air density must be positive and finite")
+    b = mg * (crr + s)
     v = depressed_cubic_root(a, b, power)
     if not (v > 0).all():
         i = int(np.argmax(~(v > 0).ravel()))
         pw = np.ravel(np.broadcast_to(power, v.shape))[i]
         sl = np.ravel(np.broadcast_to(s, v.shape))[i]
-        raise InputError(f"segment {i + 1}: the rider would stop (power {pw:g} W on slope {sl:.4f})")
+        raise InputError(f"segment {i + 1}: the rider would stop: power {pw:g} W on slope {sl:.6g}, "
+                         "not a descent steep enough to overcome rolling resistance")
     return v
 
 
