@@ -1,13 +1,22 @@
 """Read courses from files.
 
-`read_course` picks the reader by content and extension.  This module holds
-the two CSV forms of the report:
+`read_course` is the one entry point: it reads the bytes (`read_bytes`:
+size limit, gunzip), picks the reader by content and extension
+(`sniff_format`), and returns a `Course`::
+
+    bytes --sniff_format--> csv  --parse_csv_course-------------------------> Course
+                            gpx, tcx, fit --pacing.gps--> GpsTrack --pacing.cleaning--> Course
+
+This module holds the two CSV forms of the report:
 
 * a point matrix, header ``x_m,y_m,z_m``, one point a row [m];
 * a profile, header ``distance_m,elevation_m`` (cumulative horizontal
   distance and elevation [m]).
 
-Every error names the file and the row (1-based line number of the file).
+A CSV course is used as it is unless cleaning is asked for; a GPS file is
+always cleaned (`pacing.cleaning`, defaults in ``docs/courses.md``).
+Every error names the file and the row (1-based line number of the file)
+or the point.
 """
 from __future__ import annotations
 
@@ -15,6 +24,7 @@ import csv
 import gzip
 import io as _io
 import math
+import re
 from pathlib import Path
 
 from .course import Course
@@ -112,23 +122,121 @@ def parse_csv_course(text: str, path="course.csv", **course_kwargs) -> Course:
     return course
 
 
-def read_course(path: str | Path, **course_kwargs) -> Course:
+GPS_FORMATS = ("gpx", "tcx", "fit")
+_EXTENSIONS = {".gpx": "gpx", ".tcx": "tcx", ".fit": "fit", ".csv": "csv"}
+_XML_PROLOG = re.compile(rb"\s*(<\?.*?\?>|<!--.*?-->|<!DOCTYPE[^>]*>)", re.S)
+_XML_ROOT = re.compile(rb"<(?:[A-Za-z_][\w.-]*:)?([A-Za-z_][\w.-]*)")
+
+
+def sniff_format(data: bytes, path="course") -> str:
+    """``"gpx"``, ``"tcx"``, ``"fit"`` or ``"csv"``: by content, then by extension.
+
+    A FIT file is known by its header (``.FIT`` at byte 8), XML by its root
+    element (``gpx``, ``TrainingCenterDatabase``).  When the content does
+    not tell (a truncated or garbled file), the extension (``.gz``
+    ignored) picks the reader, which then says what is wrong; otherwise it
+    is read as CSV.
+    """
+    if len(data) >= 12 and data[0] in (12, 14) and data[8:12] == b".FIT":
+        return "fit"
+    head = data[:65536].lstrip(b"\xef\xbb\xbf \t\r\n")
+    if head.startswith(b"<"):
+        pos = 0
+        while (m := _XML_PROLOG.match(head, pos)) and m.end() > pos:
+            pos = m.end()
+        root = _XML_ROOT.match(head[pos:].lstrip())
+        name = root.group(1).decode("ascii", "replace") if root else ""
+        if name == "gpx":
+            return "gpx"
+        if name == "TrainingCenterDatabase":
+            return "tcx"
+        if name:
+            raise InputError(f"{path}: XML with root element <{name}> is neither GPX (<gpx>) nor TCX "
+                             f"(<TrainingCenterDatabase>)")
+    suffixes = [x.lower() for x in Path(str(path)).suffixes]
+    if suffixes and suffixes[-1] == ".gz":
+        suffixes.pop()
+    return _EXTENSIONS.get(suffixes[-1], "csv") if suffixes else "csv"
+
+
+def read_track(path: str | Path):
+    """The `pacing.gps.GpsTrack` of a GPX, TCX or FIT file (optionally gzip-compressed).
+
+    The raw points with their recorded power, heart rate and cadence, before
+    any cleaning.
+    """
+    data = read_bytes(path)
+    if not data.strip():
+        raise InputError(f"{path}: empty file")
+    fmt = sniff_format(data, path)
+    if fmt not in GPS_FORMATS:
+        raise InputError(f"{path}: not a GPX, TCX or FIT file")
+    return _parse_gps(data, path, fmt)
+
+
+def _parse_gps(data: bytes, path, fmt: str):
+    from . import gps
+
+    if fmt == "gpx":
+        return gps.parse_gpx(data, path)
+    if fmt == "tcx":
+        return gps.parse_tcx(data, path)
+    if fmt == "fit":
+        return gps.parse_fit(data, path)
+    raise InputError(f"{path}: unknown GPS format {fmt!r}; expected one of {', '.join(GPS_FORMATS)}")
+
+
+def read_course(path: str | Path, *, segment_length_m: float | None = None, smooth_m: float | None = None,
+                deadband_m: float | None = None, max_grade: float | None = None, **course_kwargs) -> Course:
     """Read a course file; the format is chosen by content and extension.
 
     Parameters
     ----------
     path : str or Path
-        A CSV point matrix or profile (optionally gzip-compressed).
+        A CSV point matrix or profile, a GPX, TCX or FIT file; any of them
+        optionally gzip-compressed.
+    segment_length_m : float, optional
+        Longest segment [m].  Default: `pacing.cleaning.SEGMENT_LENGTH_M`
+        for a GPS file, the file's own points for CSV; 0 keeps the points.
+    smooth_m : float, optional
+        Savitzky-Golay window of the elevation smoothing [m].  Default:
+        `pacing.cleaning.SMOOTH_M` for a GPS file, none for CSV; 0: none.
+    deadband_m : float, optional
+        Dead band of the elevation [m] (`pacing.cleaning.deadband`).
+        Default: `pacing.cleaning.DEADBAND_M` for GPS, none for CSV; 0: none.
+    max_grade : float, optional
+        Grades are clipped to +-`max_grade` [-].  Default:
+        `pacing.cleaning.MAX_GRADE` for GPS, none for CSV; 0: none.
     **course_kwargs
         Passed to `Course` (for example ``slope_method``).
+
+    Returns
+    -------
+    Course
+        With ``meta["cleaning"]``, the cleaning report, when cleaned.
 
     Raises
     ------
     InputError
-        One line naming the file, the row and what is wrong.
+        One line naming the file, the row or point and what is wrong.
     """
+    from . import cleaning
+
     data = read_bytes(path)
     if not data.strip():
         raise InputError(f"{path}: empty file")
+    options = {"segment_length_m": segment_length_m, "smooth_m": smooth_m, "deadband_m": deadband_m,
+               "max_grade": max_grade}
+    fmt = sniff_format(data, path)
+    if fmt in GPS_FORMATS:
+        defaults = {"segment_length_m": cleaning.SEGMENT_LENGTH_M, "smooth_m": cleaning.SMOOTH_M,
+                    "deadband_m": cleaning.DEADBAND_M, "max_grade": cleaning.MAX_GRADE}
+        chosen = {k: defaults[k] if v is None else v for k, v in options.items()}
+        return cleaning.course_from_track(_parse_gps(data, path, fmt), path=path, **chosen, **course_kwargs)
     text = _decode_text(data, path)
-    return parse_csv_course(text, path, **course_kwargs)
+    course = parse_csv_course(text, path, **course_kwargs)
+    if all(v is None for v in options.values()):
+        return course
+    x, y, z, report = cleaning.clean_points(course.x_m, course.y_m, course.z_m, name=str(path), **options)
+    return Course(x, y, z, name=course.name, slope_method=course.slope_method,
+                  meta={**course.meta, "cleaning": report})

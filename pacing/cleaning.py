@@ -1,0 +1,370 @@
+"""From recorded points to a course the model can trust.
+
+A GPS track (`pacing.gps.GpsTrack`) becomes a `Course` in these steps, each
+counted in the cleaning report (``course.meta["cleaning"]``):
+
+1. consecutive points at the same latitude and longitude are dropped (a
+   device standing still, a route planner's doubled vertex);
+2. latitude and longitude become local east/north metres along WGS84
+   geodesics (`pacing.geodesy`);
+3. missing elevations are interpolated linearly in distance (held constant
+   before the first and after the last known one); a track without any
+   elevation is an error;
+4. the elevation is smoothed on samples every `FINE_STEP_M` metres of
+   distance: a quadratic Savitzky-Golay filter of window `smooth_m`
+   averages out the metre-scale GPS and barometric noise that makes
+   grades of +-40 % while keeping the length and height of real climbs,
+   then a symmetric dead band of `deadband_m` metres drops the bumps that
+   reverse within that height (see `deadband`);
+5. the polyline is resampled: Ramer-Douglas-Peucker keeps every vertex the
+   road would move more than `TOLERANCE_M` without, and stretches longer
+   than `segment_length_m` are cut into equal parts; so no segment is
+   longer than `segment_length_m`, and corners are kept, and with them the
+   length (uniform resampling at 100 m cuts 7 % off a mountain stage);
+6. grades beyond +-`max_grade` are clipped (the elevation profile is
+   rebuilt from the clipped rises).
+
+`clean_points` does steps 4-6 on any plane polyline, so a CSV course can be
+resampled or smoothed on request too (it is left alone by default).  The
+defaults and the reasoning behind them are in ``docs/courses.md``.
+
+References
+----------
+.. [1] A. Savitzky and M. J. E. Golay, "Smoothing and differentiation of
+   data by simplified least squares procedures", Anal. Chem. 36(8),
+   1627-1639, 1964.
+.. [2] D. H. Douglas and T. K. Peucker, "Algorithms for the reduction of the
+   number of points required to represent a digitized line or its
+   caricature", Cartographica 10(2), 112-122, 1973.
+.. [3] M. A. Krasnosel'skii and A. V. Pokrovskii, "Systems with
+   Hysteresis", Springer, 1989 (the play operator).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .course import Course
+from .errors import InputError
+from .geodesy import local_east_north
+from .gps import GpsTrack
+
+#: Default longest segment of a GPS course [m].
+SEGMENT_LENGTH_M = 100.0
+#: Default Savitzky-Golay window of a GPS course [m].
+SMOOTH_M = 150.0
+#: Default dead band of a GPS course [m]: v^2 / (2 g) of a rider at 30 km/h.
+DEADBAND_M = 3.5
+#: Default grade limit [-]: steeper than the steepest climbs races use (about 24 %).
+MAX_GRADE = 0.25
+#: How far the resampled polyline may pass from a dropped vertex [m].
+TOLERANCE_M = 2.0
+#: Spacing of the distance-uniform samples the smoothing runs on [m].
+FINE_STEP_M = 5.0
+#: Polynomial order of the Savitzky-Golay filter.
+SMOOTH_ORDER = 2
+#: Threshold of the reference ascent count [m] (the one in SOURCES.md).
+HYSTERESIS_M = 5.0
+#: A course shorter than this is not a course [m].
+MIN_LENGTH_M = 1.0
+
+
+# -- counting -------------------------------------------------------------------
+def ascent_m(z_m) -> float:
+    """Sum of the positive elevation steps [m]."""
+    return float(np.clip(np.diff(np.asarray(z_m, dtype=float)), 0, None).sum())
+
+
+def hysteresis_ascent_m(z_m, threshold_m: float = HYSTERESIS_M) -> float:
+    """Ascent [m] counted once the elevation has moved `threshold_m` from the last reference.
+
+    The usual count of climbing on a noisy profile (and the one of
+    ``../shared/tracks/real/trackstats.py``): a rise is only counted when the
+    elevation has gone up at least `threshold_m` from the last reference
+    point, and a fall of `threshold_m` moves the reference down, so jitter
+    smaller than the threshold adds nothing.
+    """
+    z = np.asarray(z_m, dtype=float)
+    z = z[np.isfinite(z)]
+    if len(z) == 0:
+        return 0.0
+    up, ref = 0.0, float(z[0])
+    for value in z[1:]:
+        if value - ref >= threshold_m:
+            up += value - ref
+            ref = float(value)
+        elif ref - value >= threshold_m:
+            ref = float(value)
+    return up
+
+
+def _grade_range(x, y, z) -> tuple[float, float]:
+    run = np.hypot(np.diff(x), np.diff(y))
+    g = np.diff(z) / run
+    return (float(g.min()), float(g.max())) if len(g) else (0.0, 0.0)
+
+
+# -- elevation ------------------------------------------------------------------
+def _play(z: np.ndarray, width: float) -> np.ndarray:
+    out = np.empty_like(z)
+    half = width / 2
+    level = z[0]
+    for i, value in enumerate(z):
+        level = min(max(level, value - half), value + half)
+        out[i] = level
+    return out
+
+
+def deadband(z_m, width_m: float) -> np.ndarray:
+    """Elevation with every reversal smaller than `width_m` taken out [m].
+
+    The play (backlash) operator: the output holds still until the input
+    has moved `width_m` / 2 away from it, then follows it.  A bump that
+    reverses within `width_m` leaves a flat; on a climb the output has the
+    climb's own grade.  It is run forwards and backwards and the two
+    averaged, so a flat lands on both sides of a turning point.
+
+    Physics: a rider at speed v carries the kinetic energy of a climb of
+    ``v^2 / (2 g)`` (3.5 m at 30 km/h) and rides over smaller bumps on
+    momentum, while the steady-state model would pace each as a climb.
+    """
+    z = np.asarray(z_m, dtype=float)
+    if not width_m or len(z) < 3:
+        return z.copy()
+    return 0.5 * (_play(z, width_m) + _play(z[::-1], width_m)[::-1])
+
+
+def smooth_elevation(s_m, z_m, smooth_m: float | None, deadband_m: float | None = None,
+                     step_m: float = FINE_STEP_M) -> tuple[np.ndarray, np.ndarray]:
+    """Elevation smoothed against distance (step 4 of the module doc).
+
+    Parameters
+    ----------
+    s_m : array_like
+        Distance along the course at each point [m], increasing.
+    z_m : array_like
+        Elevation at each point [m].
+    smooth_m : float or None
+        Savitzky-Golay window [m]; None or 0: none.
+    deadband_m : float or None
+        Dead band [m] (see `deadband`); None or 0: none.
+    step_m : float
+        Spacing of the distance-uniform samples the filters run on [m].
+
+    Returns
+    -------
+    grid_m, z_smooth_m : numpy.ndarray
+        The uniform samples and the smoothed elevation on them (evaluate
+        elsewhere with ``numpy.interp``).
+    """
+    from scipy.signal import savgol_filter
+
+    s = np.asarray(s_m, dtype=float)
+    n = max(1, int(math.ceil(s[-1] / step_m)))
+    grid = np.linspace(0.0, s[-1], n + 1)
+    zf = np.interp(grid, s, np.asarray(z_m, dtype=float))
+    if smooth_m:
+        window = int(round(smooth_m / (s[-1] / n))) | 1
+        window = min(window, len(grid) if len(grid) % 2 else len(grid) - 1)
+        if window > SMOOTH_ORDER + 1:
+            zf = savgol_filter(zf, window, SMOOTH_ORDER, mode="interp")
+    if deadband_m:
+        zf = deadband(zf, deadband_m)
+    return grid, zf
+
+
+# -- plan view ------------------------------------------------------------------
+def simplify(x_m, y_m, tolerance_m: float = TOLERANCE_M) -> np.ndarray:
+    """Indices of the vertices Ramer-Douglas-Peucker keeps.
+
+    A vertex is dropped when the simplified polyline passes within
+    `tolerance_m` of it; the first and the last point are always kept.
+    """
+    x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
+    n = len(x)
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        dx, dy = x[b] - x[a], y[b] - y[a]
+        px, py = x[a + 1:b] - x[a], y[a + 1:b] - y[a]
+        chord2 = dx * dx + dy * dy
+        t = np.clip((px * dx + py * dy) / chord2, 0.0, 1.0) if chord2 > 0 else np.zeros(len(px))
+        dist = np.hypot(px - t * dx, py - t * dy)
+        k = int(np.argmax(dist))
+        if dist[k] > tolerance_m:
+            m = a + 1 + k
+            keep[m] = True
+            stack.extend(((a, m), (m, b)))
+    return np.flatnonzero(keep)
+
+
+def split_long(s_m, segment_length_m: float) -> np.ndarray:
+    """Breakpoints `s_m` [m] with every gap longer than `segment_length_m` cut into equal parts."""
+    s = np.asarray(s_m, dtype=float)
+    gaps = np.diff(s)
+    parts = np.maximum(1, np.ceil(gaps / segment_length_m - 1e-9)).astype(int)
+    pieces = [s[:1]] + [s[i] + gaps[i] * np.arange(1, k + 1) / k for i, k in enumerate(parts)]
+    return np.concatenate(pieces)
+
+
+# -- the whole cleaning ------------------------------------------------------------
+def _check_option(name: str, label: str, value) -> None:
+    if value is None:
+        return
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= 0
+    if not ok:
+        raise InputError(f"{name}: {label} must be a non-negative number (0: off), got {value!r}")
+
+
+def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: float | None,
+                 deadband_m: float | None = None, max_grade: float | None = None,
+                 tolerance_m: float = TOLERANCE_M, name: str = "course"):
+    """Smooth, resample and clip a plane polyline (steps 4-6 of the module doc).
+
+    Parameters
+    ----------
+    x_m, y_m, z_m : array_like
+        Points [m]; consecutive points differ in x or y.
+    segment_length_m : float or None
+        Longest segment [m]; None or 0 keeps the points.
+    smooth_m : float or None
+        Savitzky-Golay window [m]; None or 0 does not smooth.
+    deadband_m : float or None
+        Dead band [m]; None or 0: none.
+    max_grade : float or None
+        Grade limit [-]; None or 0 does not clip.
+    tolerance_m : float
+        Ramer-Douglas-Peucker tolerance of the resampling [m].
+    name : str
+        Named in error messages.
+
+    Returns
+    -------
+    x, y, z : numpy.ndarray
+        The cleaned points [m].
+    report : dict
+        What was done, with ascent and grade range before and after.
+    """
+    _check_option(name, "segment length", segment_length_m)
+    _check_option(name, "smoothing window", smooth_m)
+    _check_option(name, "dead band", deadband_m)
+    _check_option(name, "grade limit", max_grade)
+    x, y, z = (np.asarray(a, dtype=float) for a in (x_m, y_m, z_m))
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    length = float(s[-1])
+    if not length >= MIN_LENGTH_M:
+        raise InputError(f"{name}: the course is {length:.3g} m long; a course needs at least {MIN_LENGTH_M:g} m")
+
+    if segment_length_m:
+        s_out = split_long(s[simplify(x, y, tolerance_m)], segment_length_m)
+    else:
+        s_out = s
+    xo, yo = np.interp(s_out, s, x), np.interp(s_out, s, y)
+    z_plain = np.interp(s_out, s, z)
+    if smooth_m or deadband_m:
+        grid, zf = smooth_elevation(s, z, smooth_m, deadband_m)
+        zo = np.interp(s_out, grid, zf)
+    else:
+        zo = z_plain.copy()
+    clipped = 0
+    if max_grade:
+        run = np.hypot(np.diff(xo), np.diff(yo))
+        rise = np.diff(zo)
+        limited = np.clip(rise, -max_grade * run, max_grade * run)
+        clipped = int(np.count_nonzero(np.abs(limited - rise) > 1e-9))
+        if clipped:
+            zo = zo[0] + np.concatenate([[0.0], np.cumsum(limited)])
+
+    before = _grade_range(xo, yo, z_plain)
+    after = _grade_range(xo, yo, zo)
+    seg = np.diff(s_out)
+    report = {
+        "segment_length_max_m": float(segment_length_m) if segment_length_m else None,
+        "segments": int(len(seg)),
+        "segment_length_mean_m": round(float(seg.mean()), 2),
+        "smooth_m": float(smooth_m) if smooth_m else None,
+        "deadband_m": float(deadband_m) if deadband_m else None,
+        "max_grade_limit": float(max_grade) if max_grade else None,
+        "grades_clipped": clipped,
+        "ascent_before_m": round(ascent_m(z), 1),
+        "ascent_hysteresis_5m_m": round(hysteresis_ascent_m(z), 1),
+        "ascent_after_m": round(ascent_m(zo), 1),
+        "grade_range_before": [round(before[0], 4), round(before[1], 4)],
+        "grade_range_after": [round(after[0], 4), round(after[1], 4)],
+    }
+    return xo, yo, zo, report
+
+
+def drop_duplicates(lat_deg, lon_deg) -> np.ndarray:
+    """Indices of the points kept: each differs in position from the one before."""
+    lat, lon = np.asarray(lat_deg), np.asarray(lon_deg)
+    same = (np.diff(lat) == 0) & (np.diff(lon) == 0)
+    return np.concatenate([[0], np.flatnonzero(~same) + 1])
+
+
+def fill_elevation(s_m, ele_m, name: str = "track") -> tuple[np.ndarray, int]:
+    """Missing (NaN) elevations interpolated linearly in distance; and how many there were."""
+    s, z = np.asarray(s_m, dtype=float), np.asarray(ele_m, dtype=float)
+    known = np.isfinite(z)
+    if not known.any():
+        raise InputError(f"{name}: no point has an elevation; a course needs elevations")
+    missing = int(np.count_nonzero(~known))
+    if missing:
+        z = np.interp(s, s[known], z[known])
+    return z, missing
+
+
+def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float | None = SEGMENT_LENGTH_M,
+                      smooth_m: float | None = SMOOTH_M, deadband_m: float | None = DEADBAND_M,
+                      max_grade: float | None = MAX_GRADE, **course_kwargs) -> Course:
+    """The cleaned `Course` of a GPS track (the steps of the module doc).
+
+    Parameters
+    ----------
+    track : GpsTrack
+    path : str or Path
+        Named in error messages and kept in ``meta["source"]``.
+    segment_length_m, smooth_m, deadband_m, max_grade : float or None
+        See `clean_points`.
+    **course_kwargs
+        Passed to `Course` (``slope_method``).
+
+    Raises
+    ------
+    InputError
+        All points at one position, no elevation, a course shorter than 1 m.
+    """
+    keep = drop_duplicates(track.lat_deg, track.lon_deg)
+    if len(keep) < 2:
+        raise InputError(f"{path}: all {track.n_points} points are at the same position; a course needs two")
+    x, y = local_east_north(track.lat_deg[keep], track.lon_deg[keep])
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])  # the geodesic lengths
+    z, filled = fill_elevation(s, track.ele_m[keep], name=str(path))
+    xo, yo, zo, report = clean_points(x, y, z, segment_length_m=segment_length_m, smooth_m=smooth_m,
+                                      deadband_m=deadband_m, max_grade=max_grade, name=str(path))
+    report = {
+        "points_read": int(track.n_points + track.points_without_position),
+        "points_without_position": int(track.points_without_position),
+        "duplicates_dropped": int(track.n_points - len(keep)),
+        "elevations_interpolated": int(filled),
+        "distance_geodesic_m": round(float(s[-1]), 1),
+        **report,
+    }
+    meta = {
+        "reader": track.format,
+        "source": str(path),
+        "track_name": track.name,
+        "track_kind": track.kind,
+        "track_parts": int(track.parts),
+        "cleaning": report,
+    }
+    recorded = track.recorded_summary()
+    if recorded:
+        meta["recorded"] = recorded
+    return Course(xo, yo, zo, name=Path(str(path)).name, meta=meta, **course_kwargs)
