@@ -96,11 +96,25 @@ class Course:
 
     @classmethod
     def from_profile(cls, distance_m, elevation_m, name: str = "course", **kwargs) -> "Course":
-        """From cumulative horizontal distance [m] and elevation [m] (a straight road)."""
-        d = np.asarray(distance_m, dtype=float)
-        z = np.asarray(elevation_m, dtype=float)
+        """From cumulative horizontal distance [m] and elevation [m] (a straight road).
+
+        The road runs east (heading pi/2) along x = `distance_m`, y = 0.
+
+        Raises
+        ------
+        InputError
+            Different lengths, or a distance that decreases (naming the point).
+        """
+        d = np.asarray(distance_m, dtype=float).ravel()
+        z = np.asarray(elevation_m, dtype=float).ravel()
         if d.shape != z.shape:
             raise InputError(f"{name}: distance and elevation have different lengths")
+        with np.errstate(invalid="ignore"):
+            back = np.diff(d) < 0
+        if back.any():
+            i = int(np.argmax(back)) + 1
+            label = kwargs.get("point_label") or (lambda k: f"point {k + 1}")
+            raise InputError(f"{name}: {label(i)}: distance_m decreases ({d[i]:g} < {d[i - 1]:g})")
         return cls(d, np.zeros_like(d), z, name=name, **kwargs)
 
     # -- geometry ---------------------------------------------------------

@@ -100,7 +100,12 @@ class Rider:
         data = dict(data)
         base = PRESETS["ecmi2009"]
         if "preset" in data:
-            base = get_preset(str(data.pop("preset")))
+            preset = data.pop("preset")
+            if not isinstance(preset, str) or preset not in PRESETS:
+                raise InputError(
+                    f"{source}: unknown rider preset {preset!r}; expected one of {', '.join(sorted(PRESETS))}"
+                )
+            base = PRESETS[preset]
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -109,7 +114,14 @@ class Rider:
             )
         if "name" not in data:
             data["name"] = Path(source).stem if source != "rider" else base.name
-        return dataclasses.replace(base, **data)
+        if not isinstance(data["name"], str):
+            raise InputError(f"{source}: name must be a string, got {data['name']!r}")
+        try:
+            return dataclasses.replace(base, **data)
+        except InputError as exc:
+            if source == "rider":
+                raise
+            raise InputError(f"{source}: {exc}") from None
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Rider":
@@ -120,6 +132,10 @@ class Rider:
                 data = tomllib.load(fh)
         except FileNotFoundError:
             raise InputError(f"{path}: rider file not found") from None
+        except IsADirectoryError:
+            raise InputError(f"{path}: is a folder, not a rider file") from None
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read ({exc.strerror})") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: not a valid TOML rider file ({exc})") from None
         return cls.from_dict(data, source=str(path))
