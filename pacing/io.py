@@ -48,7 +48,10 @@ def read_bytes(path: str | Path, limit: int = MAX_FILE_BYTES) -> bytes:
         raise InputError(f"{path}: is a folder, not a course file")
     if size > limit:
         raise InputError(f"{path}: file is {size} bytes, more than the limit of {limit} bytes")
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     if data[:2] == b"\x1f\x8b":
         try:
             with gzip.GzipFile(fileobj=_io.BytesIO(data)) as fh:
@@ -71,8 +74,20 @@ def _decode_text(data: bytes, path) -> str:
 
 def parse_csv_course(text: str, path="course.csv", **course_kwargs) -> Course:
     """Parse the point-matrix or profile CSV form (see module doc)."""
-    rows = list(csv.reader(_io.StringIO(text)))
-    numbered = [(i + 1, r) for i, r in enumerate(rows) if any(cell.strip() for cell in r)]
+    # newline=None: CR-only (old Mac) and CRLF files read as LF.  A row is
+    # numbered by the file line it starts on; blank lines are skipped.
+    reader = csv.reader(_io.StringIO(text, newline=None))
+    numbered = []
+    while True:
+        start = reader.line_num + 1
+        try:
+            r = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:  # a field over the csv module's size limit, ...
+            raise InputError(f"{path}: row {start}: not a CSV course file ({exc})") from None
+        if any(cell.strip() for cell in r):
+            numbered.append((start, r))
     if not numbered:
         raise InputError(f"{path}: empty file")
     line, header = numbered[0]
@@ -82,8 +97,10 @@ def parse_csv_course(text: str, path="course.csv", **course_kwargs) -> Course:
     elif header == PROFILE_HEADER:
         kind = "profile"
     else:
+        shown = ",".join(header)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
         raise InputError(
-            f"{path}: row {line}: header {','.join(header)!r} is neither {','.join(POINT_HEADER)!r} "
+            f"{path}: row {line}: header {shown!r} is neither {','.join(POINT_HEADER)!r} "
             f"nor {','.join(PROFILE_HEADER)!r}"
         )
     body = numbered[1:]
