@@ -6,8 +6,8 @@ builds a deterministic synthetic course of 1,000 segments and calibrates it
 so that the report's rider (preset ``ecmi2009``) at constant 550, 435 and
 300 W finishes in the report's 1:19:05, 1:29:10 and 1:49:50 (section 3).
 
-Shape: a seeded sequence of climbs (long), flats and descents (short, with
-a steepest grade of ``DESCENT_MAX``, so that speeds reach the report's "up
+Shape: a seeded sequence of climbs (1-3 km), flats and descents (short, with
+a steepest grade of 21 %, so that speeds reach the report's "up
 to 100 km/h").  Climb grades are ``alpha * g**gamma`` of a base profile
 0 <= g <= 1; the course length L, the climb scale alpha and the exponent
 gamma are the three unknowns fitted to the three timings with
@@ -32,7 +32,6 @@ from pacing.simulate import simulate  # noqa: E402
 
 SEED = 2009
 N_SEGMENTS = 1000
-DESCENT_MAX = 0.21  # steepest descent grade [-]
 TARGETS_S = {550.0: 1 * 3600 + 19 * 60 + 5, 435.0: 1 * 3600 + 29 * 60 + 10, 300.0: 1 * 3600 + 49 * 60 + 50}
 OUT = Path(__file__).resolve().parent / "ecmi2009-proxy.csv"
 
@@ -41,9 +40,9 @@ def base_grades(rng: np.random.Generator, n: int) -> np.ndarray:
     """A base grade profile on n equal segments: climbs, then steep descents."""
     grades = []
     while len(grades) < n:
-        climb = int(rng.integers(40, 120))
-        descent = int(rng.integers(12, 35))
-        flat = int(rng.integers(0, 40))
+        climb = int(rng.integers(20, 60))    # 1-3 km
+        descent = int(rng.integers(8, 20))   # 0.4-1 km
+        flat = int(rng.integers(0, 20))
         peak = rng.uniform(0.5, 1.0)
         grades += list(peak * np.sin(np.linspace(0, np.pi, climb)) ** 0.5)
         grades += list(np.zeros(flat))
@@ -51,8 +50,8 @@ def base_grades(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.array(grades[:n])
 
 
-def build(length_m: float, alpha: float, gamma: float, g0: np.ndarray) -> Course:
-    g = np.where(g0 > 0, alpha * np.abs(g0) ** gamma, DESCENT_MAX * g0)
+def build(length_m: float, alpha: float, gamma: float, g0: np.ndarray, descent_max: float = 0.21) -> Course:
+    g = np.where(g0 > 0, alpha * np.abs(g0) ** gamma, descent_max * g0)
     dx = length_m / len(g)  # horizontal step
     x = np.concatenate([[0.0], np.cumsum(np.full(len(g), dx))])
     z = 200.0 + np.concatenate([[0.0], np.cumsum(g * dx)])

@@ -1,0 +1,144 @@
+"""A CasADi NLP with a chain structure, built in O(1) symbolic work.
+
+Segment i has k decision variables w_i and m constraints g_i that depend on
+w_i and on the previous segment's w_{i-1} only (w_0 is a given parameter),
+and adds f_i to the objective.  The Jacobian of the constraints is block
+bidiagonal and the Hessian of the Lagrangian block tridiagonal.
+
+CasADi's automatic derivatives of an n-segment graph cost O(n) symbolic
+work at build time (tens of seconds at 100,000 segments).  Here the
+per-segment function and its derivatives are formed once, symbolically, on
+2k variables; ``Function.map`` evaluates them over all segments, and a
+constant sparse matrix adds the local entries into the global Jacobian and
+Hessian.  The result is handed to IPOPT through ``nlpsol``'s ``grad_f``,
+``jac_g`` and ``hess_lag`` options.  Build time no longer grows with n
+beyond the numpy index arithmetic.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+
+def _dm_sparse(m: sp.spmatrix) -> ca.DM:
+    m = sp.csc_matrix(m)
+    m.sort_indices()
+    pattern = ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
+    return ca.DM(pattern, m.data.tolist())
+
+
+def _pattern(rows, cols, shape):
+    """CasADi sparsity with the given (unique) entries, and each entry's nonzero index."""
+    order = np.lexsort((rows, cols))  # column-major, then row
+    r, c = rows[order], cols[order]
+    colptr = np.searchsorted(c, np.arange(shape[1] + 1))
+    pattern = ca.Sparsity(shape[0], shape[1], colptr.tolist(), r.tolist())
+    index = np.empty(len(rows), dtype=np.int64)
+    index[order] = np.arange(len(rows))
+    return pattern, index
+
+
+class StagedNLP:
+    """Build the IPOPT solver for `n` chained segments.
+
+    Parameters
+    ----------
+    segment : callable
+        ``segment(w_prev, w, q, theta) -> (f, g)`` on SX symbols: the
+        segment's objective term and constraint vector.
+    n, k, m, nq, ntheta : int
+        Segments, variables and constraints per segment, per-segment
+        parameters, global parameters.
+    ipopt_options : dict
+        Options for IPOPT.
+    parallel : str
+        ``Function.map`` parallelisation ("serial" or "thread").
+    """
+
+    def __init__(self, segment, n, k, m, nq, ntheta, ipopt_options=None, parallel="serial"):
+        self.n, self.k, self.m, self.nq, self.ntheta = n, k, m, nq, ntheta
+        # ---- one segment, symbolically ---------------------------------
+        wp, w = ca.SX.sym("w_prev", k), ca.SX.sym("w", k)
+        q, th = ca.SX.sym("q", nq), ca.SX.sym("theta", ntheta)
+        sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", m)
+        f, g = segment(wp, w, q, th)
+        z = ca.vertcat(wp, w)
+        gf = ca.gradient(f, z)
+        jac = ca.jacobian(g, z)
+        hess = ca.triu(ca.hessian(sigma * f + ca.dot(lam, g), z)[0])
+        self.segment_function = ca.Function("segment", [wp, w, q, th], [f, g])
+        jr, jc = jac.sparsity().get_triplet()
+        hr, hc = hess.sparsity().get_triplet()
+        # one mapped function per IPOPT callback, so none computes more than it returns
+        values = ca.Function("values", [wp, w, q, th], [f, g]).map(n, parallel)
+        grads = ca.Function("grads", [wp, w, q, th], [f, gf]).map(n, parallel)
+        jacs = ca.Function("jacs", [wp, w, q, th], [g, jac.nz[:]]).map(n, parallel)
+        hessians = ca.Function("hessians", [wp, w, q, th, sigma, lam], [hess.nz[:]]).map(n, parallel)
+        # ---- global symbols -------------------------------------------
+        W = ca.MX.sym("W", k, n)
+        Q = ca.MX.sym("Q", nq, n)
+        TH = ca.MX.sym("theta", ntheta)
+        W0 = ca.MX.sym("w0", k)
+        LF = ca.MX.sym("lam_f")
+        LG = ca.MX.sym("lam_g", m * n)
+        x = ca.vec(W)
+        p = ca.vertcat(ca.vec(Q), TH, W0)
+        WP = ca.horzcat(W0, W[:, :-1]) if n > 1 else W0
+        F, G = values(WP, W, Q, TH)
+        F2, GF = grads(WP, W, Q, TH)
+        G2, J = jacs(WP, W, Q, TH)
+        H = hessians(WP, W, Q, TH, LF, ca.reshape(LG, m, n))
+        # ---- index arithmetic: local entries -> global nonzeros ----------
+        seg = np.arange(n)
+
+        def var_index(local_col):
+            """Global variable of a local column (-1: a w_0 parameter)."""
+            local_col = np.asarray(local_col)
+            prev = local_col < k
+            j = np.where(prev, local_col, local_col - k)
+            s = seg[:, None] - prev[None, :]
+            return np.where(s >= 0, s * k + j[None, :], -1)
+
+        nx, ng = k * n, m * n
+        # gradient of f: sum of local gradients
+        gvar = var_index(np.arange(2 * k))                      # n x 2k
+        keep = gvar.ravel() >= 0
+        Ag = sp.csc_matrix((np.ones(keep.sum()), (gvar.ravel()[keep], np.flatnonzero(keep))),
+                           shape=(nx, n * 2 * k))
+        grad = ca.mtimes(_dm_sparse(Ag), ca.vec(GF))
+        # Jacobian of g: every local entry is its own global entry
+        jrow = (seg[:, None] * m + np.asarray(jr)[None, :]).ravel()
+        jcol = var_index(jc).ravel()
+        keep = jcol >= 0
+        jpat, jidx = _pattern(jrow[keep], jcol[keep], (ng, nx))
+        Aj = sp.csc_matrix((np.ones(keep.sum()), (jidx, np.flatnonzero(keep))), shape=(jpat.nnz(), len(jrow)))
+        jac_nz = ca.mtimes(_dm_sparse(Aj), ca.vec(J))
+        # Hessian: overlapping local blocks add up; keep the upper triangle
+        hrow, hcol = var_index(hr).ravel(), var_index(hc).ravel()
+        keep = (hrow >= 0) & (hcol >= 0)
+        r, c = np.minimum(hrow, hcol)[keep], np.maximum(hrow, hcol)[keep]
+        uniq, inverse = np.unique(r * nx + c, return_inverse=True)
+        hpat, hidx = _pattern(uniq // nx, uniq % nx, (nx, nx))
+        Ah = sp.csc_matrix((np.ones(keep.sum()), (hidx[inverse], np.flatnonzero(keep))),
+                           shape=(hpat.nnz(), n * len(hr)))
+        hess_nz = ca.mtimes(_dm_sparse(Ah), ca.vec(H))
+        fsum = ca.sum2(F)
+        gvec = ca.vec(G)
+        opts = {
+            "print_time": False,
+            "grad_f": ca.Function("grad_f", [x, p], [ca.sum2(F2), grad], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": ca.Function("jac_g", [x, p], [ca.vec(G2), ca.sparsity_cast(jac_nz, jpat)], ["x", "p"],
+                                 ["g", "jac_g_x"]),
+            "hess_lag": ca.Function("hess_lag", [x, p, LF, LG], [ca.sparsity_cast(hess_nz, hpat)],
+                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+            "ipopt": dict(ipopt_options or {}),
+        }
+        self.solver = ca.nlpsol("pacing", "ipopt", {"x": x, "p": p, "f": fsum, "g": gvec}, opts)
+        # for post-processing (sensitivities): d(lagrangian)/d(theta) per call
+        lag = fsum * LF + ca.dot(LG, gvec)
+        self.dlag_dtheta = ca.Function("dlag_dtheta", [x, p, LF, LG], [ca.gradient(lag, TH)])
+
+    def pack_parameters(self, q: np.ndarray, theta: np.ndarray, w0: np.ndarray) -> np.ndarray:
+        """Parameter vector from per-segment q (n x nq), theta and w_0."""
+        return np.concatenate([np.asarray(q, dtype=float).ravel(), np.asarray(theta, dtype=float), np.asarray(w0, dtype=float)])
