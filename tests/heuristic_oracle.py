@@ -7,6 +7,7 @@ the docstring of `pacing.solvers.heuristic` (numbered as there):
 * (1) the lost ``end``: the undo runs on every exhausting step;
 * (2) each loop's final plan is compared with the best;
 * (3) speeds from `pacing.physics.speed_from_power`, so ``Pd = 0`` works;
+  with ``Pd = 0`` a descent too gentle to roll down keeps its initial power;
 * (4) ``allowedPoints(P2big) = []`` removes the capped segments by value;
 * (6) a loop also ends when the cap removals empty the allowed set;
 * (9) a loop ends when every allowed gain is zero;
@@ -72,6 +73,8 @@ def distribute_power(P, deltaP, course, rider, nloops, seed, Pd, trace=None):
     P = np.array(P, dtype=float)
     if P.ndim == 0:
         P = np.full(n, float(P))
+    if Pd == 0:  # (3)
+        down = down & (rider.crr + slope < 0)
     P[down] = Pd
     Pinit = P.copy()
     rng = np.random.default_rng(seed)

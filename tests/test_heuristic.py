@@ -197,15 +197,28 @@ def test_pd_zero_works_on_the_proxy(proxy, rider):
     res = heuristic.solve(proxy, rider, loops=1, rng=1, delta_p_w=10.0, p_down_w=0.0)
     assert res.success and res.max_exertion <= 1.0
     assert res.total_time_s < CONSTANT_CP_S
-    down = proxy.rise_m < 0
-    assert (res.power_w[down] % 10.0 == 0).all()  # Pd + k deltaP
+    rolls = (proxy.rise_m < 0) & (proxy.slope < -rider.crr)
+    assert (res.power_w[rolls] % 10.0 == 0).all()  # Pd + k deltaP
 
 
-def test_pd_zero_on_a_gentle_descent_says_why(rider):
+def test_pd_zero_leaves_a_gentle_descent_at_the_initial_power(rider):
     course = small_course(1, gentle_descent=True)
-    with pytest.raises(InputError, match="segment 21.*would stop.*p_down_w > 0"):
-        heuristic.solve(course, rider, loops=1, rng=1, p_down_w=0.0)
-    assert heuristic.solve(course, rider, loops=1, rng=1, p_down_w=5.0, delta_p_w=25.0).success
+    p, _, _ = heuristic.initial_plan(course, rider, 400.0, 0.0)
+    assert p[20] == 400.0  # -0.1 %: a rider at 0 W would stop there
+    steep = course.slope < -rider.crr
+    assert steep.sum() > 5 and (p[steep] == 0.0).all()
+    assert (heuristic.initial_plan(course, rider, 400.0, 5.0)[0][course.rise_m < 0] == 5.0).all()
+    assert heuristic.solve(course, rider, loops=1, rng=1, p_down_w=0.0, delta_p_w=25.0).success
+    # the oracle applies the same rule
+    fast, fast_trace, slow, oracle_trace = _run_both(course, rider, 0.0, 25.0, None, 4, 4, loops=1)
+    assert fast_trace == oracle_trace
+
+
+def test_a_start_where_the_rider_stops_says_where(rider):
+    course = small_course(1)
+    first = int(np.flatnonzero(rider.crr + course.slope >= 0)[0])  # no freewheeling there
+    with pytest.raises(InputError, match=f"segment {first + 1}: the rider would stop"):
+        heuristic.solve(course, rider, loops=1, rng=1, p_init_w=0.0)
 
 
 def test_defaults(rider):

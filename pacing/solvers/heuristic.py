@@ -64,11 +64,14 @@ Ambiguities of the PDF-extracted MATLAB, and what we chose
    the rolling resistance two are non-negative and it stops with "no unique
    value for v": the MATLAB cannot run ``Pd = 0``.  We use
    `pacing.physics.speed_from_power`, whose positive root at zero power is
-   the freewheeling terminal speed, so ``p_down_w = 0`` works.  On a descent
-   gentler than the rolling resistance (``-c_r <= s < 0``) a rider at 0 W
-   stops (the MATLAB would get ``v = 0`` and ``t = Inf``); we raise
-   `InputError` naming the segment.  "Descent" is ``angles < 0`` of the
-   MATLAB, i.e. a strictly negative rise (``course.rise_m < 0``).
+   the freewheeling terminal speed, so ``p_down_w = 0`` works.  "Descent"
+   is ``angles < 0`` of the MATLAB, a strictly negative rise
+   (``course.rise_m < 0``).  On a descent gentler than the rolling
+   resistance (``-c_r <= s < 0``) a rider at 0 W stops (the MATLAB would
+   get ``v = 0`` and ``t = Inf``); so with ``p_down_w = 0`` such a segment
+   keeps its initial power, as a flat would.  (The ecmi2009 proxy has five
+   "descents" of 1e-6 m, rounding of its 6-decimal elevations.)  Any
+   positive Pd is put on every descent, as in the MATLAB.
 4. **The index slip** ``allowedPoints(P2big) = []``.  ``P2big`` holds
    segment *numbers* but is used as *positions* into ``allowedPoints``, so
    it deletes the wrong segments (or fails once a number exceeds the
@@ -259,6 +262,9 @@ class HeuristicRun:
 def initial_plan(course, rider, p_init_w=None, p_down_w=None) -> tuple[np.ndarray, float, float | str]:
     """The MATLAB's ``P(angles < 0) = Pd`` on top of the initial distribution.
 
+    With ``Pd = 0`` a descent too gentle to roll down at 0 W keeps its
+    initial power (module docstring, item 3).
+
     Returns the plan [W], and the resolved Pd and initial power (a float, or
     ``"per-segment"``) for the record.
     """
@@ -284,7 +290,11 @@ def initial_plan(course, rider, p_init_w=None, p_down_w=None) -> tuple[np.ndarra
             where = f" (segment {i + 1})" if value.size > 1 else ""
             raise InputError(f"{name} must be finite, >= 0 and below the maximum power "
                              f"{rider.pmax_w:g} W, got {value[i]!r}{where}")
-    p[course.rise_m < 0] = p_down_w
+    down = course.rise_m < 0
+    if p_down_w == 0:
+        # a rider at 0 W stops where gravity does not beat rolling resistance (item 3)
+        down &= rider.crr + course.slope < 0
+    p[down] = p_down_w
     return p, p_down_w, label
 
 
@@ -376,9 +386,7 @@ def distribute_power(course, rider, *, loops=20, rng=None, delta_p_w=10.0, p_dow
     try:
         levels = _Levels(p0, dp, course, rider)
     except InputError as exc:
-        raise InputError(f"heuristic initial plan on {course.name!r}: {exc}"
-                         + (" (a descent gentler than the rolling resistance needs p_down_w > 0)"
-                            if "would stop" in str(exc) else "")) from None
+        raise InputError(f"heuristic initial plan on {course.name!r}: {exc}") from None
 
     rows = np.arange(n)
     x0 = levels.x[:, 0].copy()
