@@ -155,6 +155,9 @@ from ..simulate import simulate
 CAP_FRACTION = 0.05
 #: accepted steps between exact recomputations of the prefix sums S
 _RESYNC = 256
+#: what np.sum and np.cumsum call, without their Python wrappers (same results)
+_sum = np.add.reduce
+_cumsum = np.add.accumulate
 
 
 def solve(course, rider, *, loops: int = 20, rng=None, delta_p_w: float = 10.0, p_down_w: float | None = None,
@@ -419,11 +422,11 @@ def distribute_power(course, rider, *, loops=20, rng=None, delta_p_w=10.0, p_dow
             if m == 0:
                 end = "exhaustion"
                 break
-            total = np.sum(gain)
+            total = _sum(gain)  # np.sum: pairwise, as the oracle's
             if not total > 0:
                 end = "zero gain"
                 break
-            np.cumsum(np.divide(gain, total, out=buf[:m]), out=cum[:m])
+            _cumsum(np.divide(gain, total, out=buf[:m]), out=cum[:m])  # np.cumsum: sequential
             r = gen.random()
             run.draws += 1
             k = int(cum[:m].searchsorted(r))  # first k with r <= cumprobs(k)
