@@ -1,7 +1,7 @@
 """Optimal pacing as a nonlinear program, solved by IPOPT through CasADi.
 
-Decision variables per segment i = 1..n: power P_i [W], speed v_i [m/s]
-and exertion E_i [-] after the segment.  The problem::
+The report's model (``Model()``): decision variables per segment i = 1..n
+are power P_i [W], speed v_i [m/s] and exertion E_i [-] after the segment::
 
     minimise    T = sum_i d_i / v_i
     subject to  1/2 rho c_wA v_i^3 + m g (c_r + s_i) v_i - P_i = 0     (power balance, eq. 7)
@@ -13,68 +13,136 @@ The inequality relaxes the floor ``E_i = max(0, E_{i-1} + R t)`` exactly
 (docs/model.md), and written in segment times t_i = d_i / v_i the problem
 is convex, so IPOPT's local optimum is the global one (``certified_global``).
 
-Build once, solve many: `PacingNLP` holds the symbolic problem for one
-segment count with course and rider as parameters of the NLP; `solve`
-keeps one per segment count in a cache, so batch runs do not rebuild it.
+Extensions (`pacing.model.Model`), each a change of the same segment:
+
+* inertia: the speed variable is the speed u_{i+1} at the segment's end,
+  t_i = d_i / v_i with v_i = (u_i + u_{i+1}) / 2, and the balance becomes
+  ``1/2 m_eff (u_{i+1}^2 - u_i^2) v_i / d_i + F(v_i) v_i + B_i v_i - eta P_i = 0``;
+* braking: a brake force B_i >= 0 [N] and speed bounds from the cornering
+  limit;
+* W'bal: a recovery variable b_i >= max(0, CP - P_i) and
+  ``E_i >= E_{i-1} exp(-b_i t_i / W') + (P_i - CP + b_i) t_i / W'``;
+* wind, air density, efficiency: in F and eta, through parameters.
+
+Build once, solve many: `PacingNLP` holds the problem for one segment count
+and model structure with course and rider as parameters; `solve` keeps one
+per (segment count, structure, IPOPT options) in a cache.
 
 References
 ----------
 .. [1] ECMI Modelling Week 2009, group 10, sections 2-5.
-.. [2] A. Waechter, L. T. Biegler, "On the implementation of an
-   interior-point filter line-search algorithm for large-scale nonlinear
-   programming", Math. Program. 106, 25-57, 2006 (IPOPT).
+.. [2] A. Waechter, L. T. Biegler, Math. Program. 106, 25-57, 2006 (IPOPT).
 .. [3] J. A. E. Andersson et al., "CasADi: a software framework for
    nonlinear optimization and optimal control", Math. Prog. Comp. 11,
    1-36, 2019.
+.. [4] P. F. Skiba et al., Eur. J. Appl. Physiol. 115, 703-713, 2015.
 """
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
+from ..dynamics import resistive_force
 from ..errors import InputError
-from ..physics import rider_speed
+from ..model import Model, segment_inputs
 from ..result import Result
 from ..simulate import simulate
 from .staged import StagedNLP
 
 #: The MATLAB's cap: a segment is dropped when P + deltaP + 0.05 Pm > Pm.
 DEFAULT_PMAX_FRACTION = 0.95
-#: Variable scales: exertion is O(1), speed O(10), power O(100).
+#: Variable scales: exertion is O(1), speed O(10), power O(100), force O(m g).
 SPEED_SCALE_MS = 10.0
 SPEED_MIN_MS = 0.1
 #: The scalar parameters, in the order of the parameter vector.
-SCALARS = ("mass_kg", "crr", "cda_m2", "rho_kg_m3", "g_ms2", "pmax_w", "cp_w", "awc_j", "p_min_w", "p_max_w",
+SCALARS = ("mass_kg", "crr", "cda_m2", "g_ms2", "pmax_w", "cp_w", "awc_j", "efficiency", "wheel_inertia_kg",
            "power_scale_w", "time_scale_s")
+#: Per-segment parameters.
+SEGMENT_PARAMETERS = ("distance_m", "slope", "rho_kg_m3", "headwind_ms", "crosswind_ms")
 #: Parameters the sensitivities are taken with respect to: name, rider field, step per unit.
 SENSITIVITIES = (
-    ("s_per_w_cp", "cp_w", 1.0),            # seconds gained per +1 W of critical power
-    ("s_per_kj_awc", "awc_j", 1000.0),      # per +1 kJ of anaerobic work capacity
-    ("s_per_kg_mass_loss", "mass_kg", -1.0),  # per -1 kg of mass
+    ("s_per_w_cp", "cp_w", 1.0),                  # seconds gained per +1 W of critical power
+    ("s_per_kj_awc", "awc_j", 1000.0),            # per +1 kJ of anaerobic work capacity
+    ("s_per_kg_mass_loss", "mass_kg", -1.0),      # per -1 kg of mass
     ("s_per_0p01_m2_cda_loss", "cda_m2", -0.01),  # per -0.01 m^2 of drag area
 )
 
 
-def report_segment(w_prev, w, q, theta):
-    """One segment of the report's model: objective term and constraints.
+@dataclass(frozen=True)
+class Structure:
+    """What changes the shape of the NLP (the rest are parameter values)."""
 
-    w = (P / power_scale, v / SPEED_SCALE_MS, E), q = (d [m], s [-]).
-    Returns the segment time over time_scale and the constraints
-    (power balance, eq. 7, scaled by power_scale; exertion, eqs. 11-12).
-    """
-    par = {k: theta[i] for i, k in enumerate(SCALARS)}
-    power = par["power_scale_w"] * w[0]
-    speed = SPEED_SCALE_MS * w[1]
-    seg_time = q[0] / speed
-    aero = 0.5 * par["rho_kg_m3"] * par["cda_m2"]
-    resist = par["mass_kg"] * par["g_ms2"] * (par["crr"] + q[1])
-    balance = (aero * speed**3 + resist * speed - power) / par["power_scale_w"]
-    rate = (par["pmax_w"] - par["cp_w"]) * (power - par["cp_w"]) / (par["awc_j"] * (par["pmax_w"] - power))
-    exertion = w[2] - w_prev[2] - rate * seg_time
-    return seg_time / par["time_scale_s"], ca.vertcat(balance, exertion)
+    inertia: bool = False
+    wbal: bool = False
+    brake: bool = False
+    wind: bool = False
+
+    @classmethod
+    def of(cls, model: Model) -> "Structure":
+        return cls(inertia=model.inertia, wbal=model.fatigue == "wbal", brake=model.has_speed_limit,
+                   wind=model.has_wind)
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        """Names of the per-segment decision variables, in order."""
+        names = ["power", "end_speed" if self.inertia else "speed", "exertion"]
+        if self.wbal:
+            names.append("recovery")
+        if self.brake:
+            names.append("brake")
+        return tuple(names)
+
+    @property
+    def n_constraints(self) -> int:
+        return 2 + int(self.wbal)
+
+
+def make_segment(structure: Structure):
+    """The segment function ``(w_prev, w, q, theta) -> (time term, constraints)``."""
+    index = {name: i for i, name in enumerate(structure.variables)}
+
+    def segment(w_prev, w, q, theta):
+        par = {k: theta[i] for i, k in enumerate(SCALARS)}
+        seg = {k: q[i] for i, k in enumerate(SEGMENT_PARAMETERS)}
+        ps = par["power_scale_w"]
+        mg = par["mass_kg"] * par["g_ms2"]
+        power = ps * w[index["power"]]
+        # ---- speed and time ------------------------------------------------
+        if structure.inertia:
+            u_prev = SPEED_SCALE_MS * w_prev[index["end_speed"]]
+            u = SPEED_SCALE_MS * w[index["end_speed"]]
+            speed = 0.5 * (u_prev + u)
+        else:
+            speed = SPEED_SCALE_MS * w[index["speed"]]
+        seg_time = seg["distance_m"] / speed
+        # ---- dynamics: power balance --------------------------------------
+        force = resistive_force(speed, seg["slope"], seg["rho_kg_m3"], seg["headwind_ms"], seg["crosswind_ms"],
+                                mass_kg=par["mass_kg"], crr=par["crr"], g_ms2=par["g_ms2"], cda_m2=par["cda_m2"],
+                                wind=structure.wind, sqrt=ca.sqrt)
+        if structure.brake:
+            force = force + mg * w[index["brake"]]
+        balance = force * speed - par["efficiency"] * power
+        if structure.inertia:
+            m_eff = par["mass_kg"] + par["wheel_inertia_kg"]
+            balance = balance + 0.5 * m_eff * (u * u - u_prev * u_prev) * speed / seg["distance_m"]
+        constraints = [balance / ps]
+        # ---- path constraints: exertion ------------------------------------
+        e, e_prev = w[index["exertion"]], w_prev[index["exertion"]]
+        if structure.wbal:
+            b = ps * w[index["recovery"]]  # b >= max(0, CP - P): the deficit below CP
+            spend = (power - par["cp_w"] + b) * seg_time / par["awc_j"]
+            constraints.append(e - e_prev * ca.exp(-b * seg_time / par["awc_j"]) - spend)
+            constraints.append((b + power - par["cp_w"]) / ps)
+        else:
+            rate = (par["pmax_w"] - par["cp_w"]) * (power - par["cp_w"]) / (par["awc_j"] * (par["pmax_w"] - power))
+            constraints.append(e - e_prev - rate * seg_time)
+        return seg_time / par["time_scale_s"], ca.vertcat(*constraints)
+
+    return segment
 
 
 def default_ipopt_options(tol: float = 1e-8) -> dict:
@@ -84,58 +152,77 @@ def default_ipopt_options(tol: float = 1e-8) -> dict:
 
 
 class PacingNLP:
-    """The pacing NLP for `n` segments, built once, solved many times.
+    """The pacing NLP for `n` segments and one model structure.
 
-    Course (d_i, s_i) and rider enter as parameters, so one instance serves
-    every course and rider with `n` segments.
+    Course, rider and the model's numbers enter as parameters, so one
+    instance serves every course, rider and model of that shape.
 
     Parameters
     ----------
     n : int
         Number of segments.
+    structure : Structure
+        Which variables and constraints a segment has (default: the report's).
     ipopt_options : dict
         Options for IPOPT (defaults: `default_ipopt_options`).
     """
 
-    def __init__(self, n: int, ipopt_options: dict | None = None):
+    def __init__(self, n: int, structure: Structure | None = None, ipopt_options: dict | None = None):
         if n < 1:
             raise InputError("a course needs at least one segment")
         t0 = time.perf_counter()
         self.n = n
+        self.structure = structure or Structure()
         self.ipopt_options = dict(ipopt_options or default_ipopt_options())
-        # decision variables per segment: w = (P / scale, v / 10, E)
-        # dynamics and path constraints: report_segment
-        self.nlp = StagedNLP(report_segment, n, k=3, m=2, nq=2, ntheta=len(SCALARS),
+        self.nlp = StagedNLP(make_segment(self.structure), n, k=len(self.structure.variables),
+                             m=self.structure.n_constraints, nq=len(SEGMENT_PARAMETERS), ntheta=len(SCALARS),
                              ipopt_options=self.ipopt_options)
         self.build_time_s = time.perf_counter() - t0
 
-    def solve(self, course, rider, *, p_min_w: float = 0.0, p_max_w: float | None = None,
-              warm=None, sensitivities: bool = True) -> Result:
-        """Solve for one course and rider; `warm` is a `Result` to start from."""
+    def solve(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
+              p_max_w: float | None = None, warm=None, sensitivities: bool = True) -> Result:
+        """Solve for one course, rider and model; `warm` is a `Result` to start from."""
         t0 = time.perf_counter()
-        n = self.n
+        model = model or Model()
+        n, st = self.n, self.structure
         if course.n_segments != n:
             raise InputError(f"this NLP has {n} segments, the course {course.n_segments}")
+        if Structure.of(model) != st:
+            raise InputError(f"this NLP has the structure {st}, the model needs {Structure.of(model)}")
         p_max_w = DEFAULT_PMAX_FRACTION * rider.pmax_w if p_max_w is None else float(p_max_w)
         if not 0 <= p_min_w < p_max_w < rider.pmax_w:
             raise InputError(f"need 0 <= p_min_w < p_max_w < Pm, got {p_min_w:g}, {p_max_w:g}, Pm={rider.pmax_w:g}")
         if warm is None:
-            warm = simulate(course, rider, min(max(rider.cp_w, p_min_w), p_max_w))
+            warm = simulate(course, rider, min(max(rider.cp_w, p_min_w), p_max_w), model=model)
+        inputs = segment_inputs(course, rider, model)
         # ---- parameters ------------------------------------------------
-        scale_p = rider.cp_w
-        values = dict(rider.to_dict(), p_min_w=p_min_w, p_max_w=p_max_w, power_scale_w=scale_p,
-                      time_scale_s=warm.total_time_s)
+        ps = rider.cp_w
+        mg = rider.mass_kg * rider.g_ms2
+        values = dict(rider.to_dict(), efficiency=model.efficiency, wheel_inertia_kg=model.wheel_inertia_kg,
+                      power_scale_w=ps, time_scale_s=warm.total_time_s)
         theta = np.array([values[k] for k in SCALARS], dtype=float)
-        params = self.nlp.pack_parameters(np.column_stack([course.distance_m, course.slope]), theta, [0.0, 0.0, 0.0])
-        # ---- bounds ------------------------------------------------------
-        ones = np.ones(n)
-        lbx = np.column_stack([ones * p_min_w / scale_p, ones * SPEED_MIN_MS / SPEED_SCALE_MS, 0 * ones]).ravel()
-        ubx = np.column_stack([ones * p_max_w / scale_p, ones * np.inf, ones]).ravel()
-        lbg = np.zeros(2 * n)
-        ubg = np.column_stack([0 * ones, ones * np.inf]).ravel()
-        # ---- initial guess ----------------------------------------------
-        x0 = np.column_stack([np.clip(warm.power_w, p_min_w, p_max_w) / scale_p, warm.speed_ms / SPEED_SCALE_MS,
-                              np.clip(warm.exertion, 0.0, 1.0)]).ravel()
+        q = np.column_stack([inputs[k] for k in SEGMENT_PARAMETERS])
+        w0 = np.zeros(len(st.variables))
+        if st.inertia:
+            w0[st.variables.index("end_speed")] = min(model.start_speed_ms, inputs["vmax_point_ms"][0]) / SPEED_SCALE_MS
+        params = self.nlp.pack_parameters(q, theta, w0)
+        # ---- bounds and initial guess, variable by variable -----------------
+        inf, ones = np.inf, np.ones(n)
+        speed_ub = inputs["vmax_point_ms"][1:] if st.inertia else inputs["vmax_segment_ms"]
+        speed_lb = 2 * SPEED_MIN_MS if st.inertia else SPEED_MIN_MS
+        warm_speed = warm.series.get("end_speed_ms", warm.speed_ms) if st.inertia else warm.speed_ms
+        columns = {
+            "power": (p_min_w / ps * ones, p_max_w / ps * ones, np.clip(warm.power_w, p_min_w, p_max_w) / ps),
+            "speed": (speed_lb / SPEED_SCALE_MS * ones, speed_ub / SPEED_SCALE_MS,
+                      np.minimum(warm_speed, speed_ub) / SPEED_SCALE_MS),
+            "exertion": (0 * ones, ones, np.clip(warm.exertion, 0.0, 1.0)),
+            "recovery": (0 * ones, inf * ones, np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
+            "brake": (0 * ones, inf * ones, warm.series.get("brake_n", 0 * ones) / mg),
+        }
+        columns["end_speed"] = columns["speed"]
+        lbx, ubx, x0 = (np.column_stack([columns[v][j] for v in st.variables]).ravel() for j in range(3))
+        lbg = np.zeros(st.n_constraints * n)
+        ubg = np.column_stack([0 * ones, inf * ones] + ([inf * ones] if st.wbal else [])).ravel()
         # ---- solve -------------------------------------------------------
         solver = self.nlp.solver
         sol = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -143,16 +230,22 @@ class PacingNLP:
         status_text = stats.get("return_status", "unknown")
         converged = bool(stats.get("success", False)) and status_text in ("Solve_Succeeded",
                                                                           "Solved_To_Acceptable_Level")
-        x = np.asarray(sol["x"], dtype=float).reshape(n, 3)
-        power = x[:, 0] * scale_p
-        nlp_time = float(np.sum(course.distance_m / (x[:, 1] * SPEED_SCALE_MS)))
+        x = np.asarray(sol["x"], dtype=float).reshape(n, len(st.variables))
+        power = x[:, 0] * ps
+        speed_var = x[:, 1] * SPEED_SCALE_MS
+        if st.inertia:
+            mean = 0.5 * (np.concatenate([[w0[1] * SPEED_SCALE_MS], speed_var[:-1]]) + speed_var)
+        else:
+            mean = speed_var
+        nlp_time = float(np.sum(course.distance_m / mean))
         extras = {"ipopt_status": status_text, "build_time_s": self.build_time_s, "warm_start": warm.method,
-                  "p_max_w": p_max_w, "p_min_w": p_min_w, "nlp_time_s": nlp_time}
+                  "p_max_w": p_max_w, "p_min_w": p_min_w, "nlp_time_s": nlp_time, "model": model.name}
         # ---- post-processing: every plan is re-checked by simulate --------
+        rtol = 1e-6 if not st.brake else 1e-4  # braking spread over segments vs braking at the limit point
         try:
-            checked = simulate(course, rider, np.clip(power, p_min_w, p_max_w), method="nlp")
+            checked = simulate(course, rider, np.clip(power, p_min_w, p_max_w), model=model, method="nlp")
             feasible = (checked.max_exertion <= 1 + 1e-6
-                        and abs(nlp_time - checked.total_time_s) <= 1e-6 * nlp_time)
+                        and abs(nlp_time - checked.total_time_s) <= rtol * nlp_time)
             if converged and not feasible:
                 status_text += (f"; plan failed the re-check by simulate (max exertion {checked.max_exertion:.8f}, "
                                 f"time {checked.total_time_s:.6f} s vs {nlp_time:.6f} s)")
@@ -160,13 +253,13 @@ class PacingNLP:
             checked, feasible = warm, False
             status_text += f"; plan failed the re-check by simulate: {exc}"
         success = converged and feasible
-        extras["certified_global"] = bool(success)  # convex in segment times: docs/model.md
+        extras["certified_global"] = bool(success and model.is_report)  # convex in segment times: docs/model.md
         if success and sensitivities:
             extras["sensitivities"] = self._sensitivities(sol, params, theta)
         return Result(course=course, rider=rider, power_w=checked.power_w, speed_ms=checked.speed_ms,
                       time_s=checked.time_s, exertion=checked.exertion, method="nlp", success=success,
                       status=0 if success else 1, message=status_text, nit=int(stats.get("iter_count", 0)),
-                      wall_time_s=time.perf_counter() - t0, extras=extras)
+                      wall_time_s=time.perf_counter() - t0, extras=extras, series=dict(checked.series))
 
     def _sensitivities(self, sol, params, theta) -> dict:
         """Seconds gained per unit change of rider parameters (envelope theorem).
@@ -180,22 +273,26 @@ class PacingNLP:
 
 
 @lru_cache(maxsize=16)
-def _cached_problem(n: int, options: tuple) -> PacingNLP:
-    return PacingNLP(n, dict(options))
+def _cached_problem(n: int, structure: Structure, options: tuple) -> PacingNLP:
+    return PacingNLP(n, structure, dict(options))
 
 
-def get_problem(n: int, ipopt_options: dict | None = None) -> PacingNLP:
-    """The cached `PacingNLP` for `n` segments and these IPOPT options (build once, solve many)."""
-    return _cached_problem(n, tuple(sorted((ipopt_options or default_ipopt_options()).items())))
+def get_problem(n: int, ipopt_options: dict | None = None, structure: Structure | None = None) -> PacingNLP:
+    """The cached `PacingNLP` for `n` segments, this structure and these IPOPT options."""
+    options = tuple(sorted((ipopt_options or default_ipopt_options()).items()))
+    return _cached_problem(n, structure or Structure(), options)
 
 
-def solve(course, rider, *, warm_start="constant", tol: float = 1e-8, p_min_w: float = 0.0,
-          p_max_w: float | None = None, ipopt_options: dict | None = None, sensitivities: bool = True,
-          heuristic_options: dict | None = None, reuse: bool = True, **_ignored) -> Result:
+def solve(course, rider, *, model: Model | None = None, warm_start="constant", tol: float = 1e-8,
+          p_min_w: float = 0.0, p_max_w: float | None = None, ipopt_options: dict | None = None,
+          sensitivities: bool = True, heuristic_options: dict | None = None, reuse: bool = True,
+          **_ignored) -> Result:
     """Fastest plan for `course` and `rider` (IPOPT through CasADi).
 
     Parameters
     ----------
+    model : Model, optional
+        Physics and fatigue options (default: the report's model).
     warm_start : {"constant", "heuristic"} or Result
         Initial guess: constant critical power, a run of the report's
         heuristic (with `heuristic_options`), or any `Result`.
@@ -211,8 +308,11 @@ def solve(course, rider, *, warm_start="constant", tol: float = 1e-8, p_min_w: f
         Use the cached problem for this segment count (False: build anew).
     """
     t0 = time.perf_counter()
+    model = model or Model()
     if isinstance(warm_start, Result):
         warm = warm_start
+        if not model.is_report:  # re-simulate the warm start's powers under this model
+            warm = simulate(course, rider, np.clip(warm.power_w, p_min_w, None), model=model, method=warm.method)
     elif warm_start == "constant":
         warm = None
     elif warm_start == "heuristic":
@@ -221,11 +321,16 @@ def solve(course, rider, *, warm_start="constant", tol: float = 1e-8, p_min_w: f
         options = dict(heuristic_options or {})
         options.setdefault("loops", 1)
         warm = heuristic(course, rider, **options)
+        if not model.is_report:
+            warm = simulate(course, rider, warm.power_w, model=model, method="heuristic")
     else:
         raise InputError(f"unknown warm start {warm_start!r}; expected 'constant', 'heuristic' or a Result")
     options = default_ipopt_options(tol)
     options.update(ipopt_options or {})
-    problem = get_problem(course.n_segments, options) if reuse else PacingNLP(course.n_segments, options)
-    result = problem.solve(course, rider, p_min_w=p_min_w, p_max_w=p_max_w, warm=warm, sensitivities=sensitivities)
+    structure = Structure.of(model)
+    problem = (get_problem(course.n_segments, options, structure) if reuse
+               else PacingNLP(course.n_segments, structure, options))
+    result = problem.solve(course, rider, model=model, p_min_w=p_min_w, p_max_w=p_max_w, warm=warm,
+                           sensitivities=sensitivities)
     result.wall_time_s = time.perf_counter() - t0
     return result
