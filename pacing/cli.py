@@ -56,6 +56,8 @@ def get_parser() -> argparse.ArgumentParser:
         g = p.add_argument_group("nlp (CasADi + IPOPT)")
         g.add_argument("--warm-start", default="constant", choices=["constant", "heuristic"])
         g.add_argument("--tol", type=float, default=1e-8, help="IPOPT tolerance (default 1e-8)")
+        g.add_argument("--max-iter", type=int, default=None, metavar="N",
+                       help="IPOPT iteration limit (default 3000); a solve that hits it fails with exit status 1")
         p.set_defaults(func=cmd_solve if name == "solve" else cmd_compare)
 
     p = sub.add_parser("demo", help="the main job on the bundled proxy of the report's course")
@@ -143,7 +145,12 @@ def solver_options(args, method: str) -> dict:
         return {"loops": args.loops, "rng": args.seed, "delta_p_w": args.delta_p, "p_down_w": args.p_down,
                 "p_init_w": args.p_init, "progress": not args.quiet}
     if method == "nlp":
-        return {"warm_start": args.warm_start, "tol": args.tol,
+        ipopt = {}
+        if args.max_iter is not None:
+            if args.max_iter < 0:
+                raise InputError(f"--max-iter must be >= 0, got {args.max_iter}")
+            ipopt["max_iter"] = args.max_iter
+        return {"warm_start": args.warm_start, "tol": args.tol, "ipopt_options": ipopt,
                 "heuristic_options": solver_options(args, "heuristic")}
     raise InputError(f"unknown method {method!r}")
 
