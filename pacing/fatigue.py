@@ -68,3 +68,31 @@ def exertion_recursive(increments):
         e = max(0.0, e + x)
         out.append(e)
     return np.array(out)
+
+
+def wbal_exertion(power_w, time_s, *, cp_w, awc_j):
+    """Exertion ``E = 1 - W'bal / W'`` of Skiba's differential W'bal model [-].
+
+    Above critical power W' is spent at ``P - CP``; below it recovers at
+    ``(CP - P)(W' - W'bal) / W'``, i.e. the spent fraction decays with time
+    constant ``W' / (CP - P)``.  With constant power over a segment the
+    update is exact::
+
+        E_i = E_{i-1} exp(-b_i t_i / W') + a_i t_i / W',
+        a_i = max(P_i - CP, 0),  b_i = max(CP - P_i, 0).
+
+    References
+    ----------
+    .. [1] P. F. Skiba et al., Eur. J. Appl. Physiol. 115, 703-713, 2015.
+    """
+    p = np.asarray(power_w, dtype=float)
+    t = np.asarray(time_s, dtype=float)
+    above = np.maximum(p - cp_w, 0.0) * t / awc_j
+    decay = np.exp(-np.maximum(cp_w - p, 0.0) * t / awc_j)
+    # E_i = decay_i E_{i-1} + above_i: a linear recursion, done in one pass
+    out = np.empty_like(p)
+    e = 0.0
+    for i in range(p.size):
+        e = decay[i] * e + above[i]
+        out[i] = e
+    return out

@@ -38,6 +38,9 @@ class Result:
     wall_time_s : float
     extras : dict
         Solver extras: ``certified_global``, ``sensitivities``, settings.
+    series : dict
+        Further per-segment arrays of an extended model (end speed, brake
+        force, air density, headwind, speed limit), columns of `to_frame`.
     """
 
     course: Course
@@ -53,6 +56,7 @@ class Result:
     nit: int = 0
     wall_time_s: float = 0.0
     extras: dict = field(default_factory=dict)
+    series: dict = field(default_factory=dict)
 
     @property
     def total_time_s(self) -> float:
@@ -93,6 +97,8 @@ class Result:
             "max_exertion": self.max_exertion,
             "segments": int(self.course.n_segments),
         }
+        if "cleaning" in self.course.meta:  # what pacing.cleaning did to a GPS (or cleaned CSV) course
+            out["course_cleaning"] = self.course.meta["cleaning"]
         for key, value in self.extras.items():
             out[key] = value
         return out
@@ -111,4 +117,5 @@ class Result:
             "time_s": self.time_s,
             "elapsed_s": np.cumsum(self.time_s),
             "exertion": self.exertion,
+            **{key: np.asarray(value) for key, value in self.series.items()},
         })
