@@ -19,16 +19,87 @@ from .errors import InputError, PacingError, SolveError
 def _course_args(p: argparse.ArgumentParser) -> None:
     """Options that say how a course file becomes a `Course`."""
     p.add_argument("track", help="course file: CSV (x_m,y_m,z_m or distance_m,elevation_m), GPX, TCX, FIT, optionally .gz")
+    from . import cleaning as c
+
+    g = p.add_argument_group("course cleaning (GPS files always; CSV only when an option is given; 0 switches a step off)")
+    g.add_argument("--segment-length", type=float, metavar="METRES",
+                   help=f"longest segment [m] (GPS default {c.SEGMENT_LENGTH_M:g}; CSV: the file's points)")
+    g.add_argument("--smooth", type=float, metavar="METRES",
+                   help=f"Savitzky-Golay window of the elevation [m] (GPS default {c.SMOOTH_M:g})")
+    g.add_argument("--deadband", type=float, metavar="METRES",
+                   help=f"elevation bumps that reverse within this height are flattened [m] (GPS default {c.DEADBAND_M:g})")
+    g.add_argument("--no-smooth", action="store_true", help="neither smoothing nor dead band")
+    g.add_argument("--max-grade", type=float, metavar="PERCENT",
+                   help=f"grades clipped to +-PERCENT (GPS default {100 * c.MAX_GRADE:g})")
+
+
+def _model_args(p: argparse.ArgumentParser) -> None:
+    """Options of `pacing.model.Model`: the report's model unless changed."""
+    g = p.add_argument_group("model (default: the report's; --preset realistic switches every extension on)")
+    g.add_argument("--preset", default="report", choices=["report", "realistic"], help="model preset")
+    g.add_argument("--inertia", action=argparse.BooleanOptionalAction, default=None,
+                   help="acceleration: speed as a state at segment boundaries")
+    g.add_argument("--start-speed", type=float, metavar="M/S", help="start speed with inertia (0: standing start)")
+    g.add_argument("--fatigue", choices=["cp3", "wbal"], help="exertion model: the report's (cp3) or Skiba's W'bal")
+    g.add_argument("--efficiency", type=float, help="drivetrain efficiency (0, 1]")
+    g.add_argument("--air-density", choices=["constant", "altitude"], help="air density: the rider's, or from altitude")
+    g.add_argument("--temperature", type=float, metavar="DEG_C", help="air temperature at the start")
+    g.add_argument("--pressure", type=float, metavar="PA", help="station pressure at the start")
+    g.add_argument("--wind", metavar="SPEED@FROM", help="constant wind: speed [m/s] @ direction it blows from [deg], e.g. 4@270")
+    g.add_argument("--wind-csv", type=Path, metavar="FILE", help="per-segment wind: CSV wind_speed_ms,wind_from_deg")
+    g.add_argument("--grip", type=float, metavar="MU", help="tyre grip for the cornering speed limit sqrt(mu g r)")
+    g.add_argument("--max-speed", type=float, metavar="KM/H", help="global speed cap")
+
+
+def load_model(args, course):
+    """The `Model` of the parsed options (the report's by default)."""
+    from .model import get_model, read_wind_csv
+
+    model = get_model(getattr(args, "preset", "report"))
+    changes = {}
+    for option, field in (("inertia", "inertia"), ("start_speed", "start_speed_ms"), ("fatigue", "fatigue"),
+                          ("efficiency", "efficiency"), ("air_density", "air_density"),
+                          ("temperature", "temperature_c"), ("pressure", "pressure_pa"), ("grip", "grip")):
+        value = getattr(args, option, None)
+        if value is not None:
+            changes[field] = value
+    if getattr(args, "max_speed", None) is not None:
+        changes["max_speed_ms"] = args.max_speed / 3.6
+    if getattr(args, "wind", None):
+        try:
+            speed, direction = (float(x) for x in args.wind.split("@"))
+        except ValueError:
+            raise InputError(f"--wind {args.wind!r}: expected SPEED@FROM_DEG, e.g. 4@270") from None
+        changes.update(wind_speed_ms=speed, wind_from_deg=direction)
+    if getattr(args, "wind_csv", None):
+        speed, direction = read_wind_csv(args.wind_csv, course.n_segments)
+        changes.update(wind_speed_ms=speed, wind_from_deg=direction)
+    if changes:
+        changes.setdefault("name", model.name if model.name != "report" else "custom")
+        model = model.replace(**changes)
+    return model
 
 
 def _common(p: argparse.ArgumentParser, track: bool = True) -> None:
     if track:
         _course_args(p)
+        _model_args(p)
     p.add_argument("--rider", default="ecmi2009", help="preset name or rider TOML file (default: ecmi2009)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--out", type=Path, help="folder for segments.csv, summary.json (and figures)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def _plan_args(p: argparse.ArgumentParser, default: str | None = None) -> None:
+    """--plan and --svg (the power plan table and the figures of pacing.plan and pacing.plots)."""
+    from .plan import PLAN_BY
+
+    shown = "" if default is None else f" (default {default})"
+    p.add_argument("--plan", choices=PLAN_BY, default=default,
+                   help="print the power plan per km or per climb/descent section" + shown
+                   + "; with --out, plan.csv is cut the same way (default km)")
+    p.add_argument("--svg", action="store_true", help="with --out, write every figure as SVG too")
 
 
 def get_parser() -> argparse.ArgumentParser:
@@ -47,6 +118,7 @@ def get_parser() -> argparse.ArgumentParser:
         if name == "solve":
             p.add_argument("--method", default="nlp", choices=["constant", "heuristic", "nlp"])
             p.add_argument("--power", type=float, help="constant method: the power [W] (default: critical power)")
+            _plan_args(p)
         g = p.add_argument_group("heuristic (the report's section 5)")
         g.add_argument("--loops", type=int, default=20, help="independent greedy runs, best kept (default 20)")
         g.add_argument("--seed", type=int, default=2009, help="random seed (default 2009)")
@@ -62,6 +134,8 @@ def get_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="the main job on the bundled proxy of the report's course")
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="folder for figures and tables (default demo-out)")
+    p.add_argument("--loops", type=int, default=20, help="heuristic loops (default 20)")
+    _plan_args(p, default="km")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--debug", action="store_true")
     p.set_defaults(func=cmd_demo)
@@ -71,7 +145,14 @@ def get_parser() -> argparse.ArgumentParser:
 def load_course(args):
     from .io import read_course
 
-    return read_course(args.track)
+    smooth, deadband = getattr(args, "smooth", None), getattr(args, "deadband", None)
+    if getattr(args, "no_smooth", False):
+        if smooth or deadband:
+            raise InputError("--no-smooth contradicts --smooth/--deadband")
+        smooth = deadband = 0.0
+    grade = getattr(args, "max_grade", None)
+    return read_course(args.track, segment_length_m=getattr(args, "segment_length", None), smooth_m=smooth,
+                       deadband_m=deadband, max_grade=None if grade is None else grade / 100)
 
 
 def load_power(spec: str, n: int) -> np.ndarray | float:
@@ -130,17 +211,17 @@ def cmd_simulate(args) -> int:
     rider = load_rider(args.rider)
     course = load_course(args)
     power = load_power(args.power, course.n_segments)
-    result = simulate(course, rider, power)
+    result = simulate(course, rider, power, model=load_model(args, course))
     if args.out:
         write_result(result, args.out)
     print_summary(result.summary(), args.json)
     return 0
 
 
-def solver_options(args, method: str) -> dict:
+def solver_options(args, method: str, model=None) -> dict:
     """The keyword options of `pacing.solvers.solve` for `method` from parsed args."""
     if method == "constant":
-        return {"power_w": getattr(args, "power", None)}
+        return {"power_w": getattr(args, "power", None), "model": model}
     if method == "heuristic":
         return {"loops": args.loops, "rng": args.seed, "delta_p_w": args.delta_p, "p_down_w": args.p_down,
                 "p_init_w": args.p_init, "progress": not args.quiet}
@@ -150,54 +231,113 @@ def solver_options(args, method: str) -> dict:
             if args.max_iter < 0:
                 raise InputError(f"--max-iter must be >= 0, got {args.max_iter}")
             ipopt["max_iter"] = args.max_iter
-        return {"warm_start": args.warm_start, "tol": args.tol, "ipopt_options": ipopt,
+        return {"warm_start": args.warm_start, "tol": args.tol, "ipopt_options": ipopt, "model": model,
                 "heuristic_options": solver_options(args, "heuristic")}
     raise InputError(f"unknown method {method!r}")
+
+
+def solve_with_model(course, rider, method: str, args, model):
+    """`pacing.solvers.solve` under `model`.
+
+    The heuristic is the report's algorithm on the report's model; under
+    another model its plan is re-simulated there (and fails if it exhausts
+    the rider).
+    """
+    from .simulate import simulate
+    from .solvers import solve
+
+    result = solve(course, rider, method, **solver_options(args, method, model))
+    if method == "heuristic" and not model.is_report:
+        again = simulate(course, rider, result.power_w, model=model, method="heuristic",
+                         nit=result.nit, wall_time_s=result.wall_time_s, extras=dict(result.extras))
+        again.success = result.success and again.max_exertion <= 1 + 1e-9
+        again.status = 0 if again.success else 1
+        again.message = f"{result.message}; plan of the report's model re-simulated under model {model.name!r}"
+        result = again
+    return result
 
 
 def cmd_solve(args) -> int:
     from .output import write_result
     from .rider import load_rider
-    from .solvers import solve
 
+    if args.svg and not args.out:
+        raise InputError("--svg needs --out DIR")
     rider = load_rider(args.rider)
     course = load_course(args)
-    result = solve(course, rider, args.method, **solver_options(args, args.method))
+    model = load_model(args, course)
+    result = solve_with_model(course, rider, args.method, args, model)
     if not result.success:
         raise SolveError(f"{args.method} on {course.name}: {result.message} (status {result.status})")
+    plan = None
+    if args.out or args.plan:
+        from .plan import power_plan
+
+        plan = power_plan(result, by=args.plan or "km")
     if args.out:
         write_result(result, args.out)
-    print_summary(result.summary(), args.json)
+        write_plan_and_figures({args.method: result}, args.out, plan=plan, svg=args.svg)
+    summary = result.summary()
+    if args.json and args.plan:
+        summary["plan"] = plan.to_dict("records")
+    print_summary(summary, args.json)
+    if args.plan and not args.json:
+        print_plan(plan)
     return 0
+
+
+def write_plan_and_figures(results: dict, out_dir: Path, *, plan=None, svg: bool = False) -> list[Path]:
+    """plan.csv of the one result (or `plan`) and every figure of `results` (pacing.plots.save_figures)."""
+    from .plan import power_plan, write_plan
+    from .plots import save_figures
+
+    if plan is None:
+        (result,) = results.values()
+        plan = power_plan(result, by="km")
+    written = [write_plan(plan, Path(out_dir) / "plan.csv")]
+    return written + save_figures(results, out_dir, svg=svg)
+
+
+def print_plan(plan) -> None:
+    from .plan import format_plan
+
+    by = {"km": "per km", "climb": "per climb, descent and flat"}[plan.attrs["by"]]
+    print(f"\nPower plan {by} ({plan.attrs['method']} on {plan.attrs['course']}, rider {plan.attrs['rider']}):")
+    print(format_plan(plan))
 
 
 def cmd_compare(args) -> int:
     from .rider import load_rider
-    from .solvers import solve
 
     rider = load_rider(args.rider)
     course = load_course(args)
+    model = load_model(args, course)
     rows = []
     base = None
     for method in ("constant", "heuristic", "nlp"):
         args.power = None
-        r = solve(course, rider, method, **solver_options(args, method))
+        r = solve_with_model(course, rider, method, args, model)
         s = r.summary()
         base = base or s["time_s"]
         rows.append({"method": method, "success": s["success"], "time_s": s["time_s"], "time_hms": s["time_hms"],
                      "gain_s": base - s["time_s"], "gain_pct": 100 * (base - s["time_s"]) / base,
                      "avg_power_w": s["avg_power_w"], "final_exertion": s["final_exertion"],
                      "wall_time_s": s["wall_time_s"]})
+    # the heuristic is the report's algorithm: under another model it is shown, not required to hold
+    required = [r for r in rows if model.is_report or r["method"] != "heuristic"]
+    status = 0 if all(r["success"] for r in required) else 1
     if args.json:
         print(json.dumps(rows))
-        return 0 if all(r["success"] for r in rows) else 1
+        return status
     print(f"{course.name}, rider {rider.name}")
     print(f"{'method':<10} {'time':>8} {'gain':>14} {'avg P':>8} {'final E':>8} {'wall':>8}")
     for r in rows:
         flag = "" if r["success"] else "  FAILED"
         print(f"{r['method']:<10} {r['time_hms']:>8} {r['gain_s']:>7.1f}s {r['gain_pct']:>5.2f}% "
               f"{r['avg_power_w']:>6.1f} W {r['final_exertion']:>8.4f} {r['wall_time_s']:>7.3f}s{flag}")
-    return 0 if all(r["success"] for r in rows) else 1
+    if not model.is_report:
+        print(f"model {model.name!r}: the heuristic's plan is made on the report's model and re-simulated here")
+    return status
 
 
 REPORT_CONSTANT_S = {550: 4745, 435: 5350, 300: 6590}
@@ -217,6 +357,52 @@ def cmd_demo(args) -> int:
     for p, ref in REPORT_CONSTANT_S.items():
         t = simulate(course, rider, p).total_time_s
         print(f"{p:>5} W  {hms(t):>8}  {hms(ref):>8}  {t - ref:+5.1f}s")
+    return demo_solve(course, rider, args)
+
+
+#: The report's results on its own course (sections 3 and 6): time [s], average power [W], final exertion.
+REPORT_RESULTS = {"constant": (5350, 435.0, None), "heuristic": (5285, 415.0, 0.9687)}
+
+
+def demo_solve(course, rider, args) -> int:
+    """The demo's second half: solve constant, heuristic and NLP, compare, plan, write DIR."""
+    from .output import write_result
+    from .plan import power_plan, write_plan
+    from .plots import save_figures
+    from .result import hms
+    from .solvers import solve
+
+    if args.loops < 1:
+        raise InputError(f"--loops must be >= 1, got {args.loops}")
+    options = {"constant": {}, "heuristic": {"loops": args.loops, "rng": 2009, "progress": not args.quiet},
+               "nlp": {}}
+    results = {}
+    for method, opts in options.items():
+        results[method] = r = solve(course, rider, method, **opts)
+        if not r.success:
+            raise SolveError(f"{method} on {course.name}: {r.message} (status {r.status})")
+    base = results["constant"].total_time_s
+    print(f"\nSolvers (heuristic: {args.loops} loops, seed 2009, deltaP 10 W, Pd 0 W; NLP: IPOPT), "
+          "report from its sections 3 and 6:")
+    print(f"{'method':<10} {'ours':>8} {'gain':>14} {'avg P':>8} {'final E':>8} {'wall':>8}   "
+          f"{'report':>8} {'avg P':>7} {'final E':>8}")
+    for method, r in results.items():
+        gain = base - r.total_time_s
+        ref_t, ref_p, ref_e = REPORT_RESULTS.get(method, (None, None, None))
+        ref = (f"{hms(ref_t):>8} {ref_p:>5.0f} W {'-' if ref_e is None else f'{ref_e:.4f}':>8}" if ref_t
+               else f"{'-':>8} {'-':>7} {'-':>8}")
+        print(f"{method:<10} {hms(r.total_time_s):>8} {gain:>7.1f}s {100 * gain / base:>5.2f}% "
+              f"{r.avg_power_w:>6.1f} W {r.final_exertion:>8.4f} {r.wall_time_s:>7.3f}s   {ref}")
+    plan = power_plan(results["nlp"], by=args.plan)
+    print_plan(plan)
+    out = Path(args.out)
+    written = []
+    for method, r in results.items():
+        written += write_result(r, out / method)
+        written.append(write_plan(plan if method == "nlp" else power_plan(r, by=args.plan), out / method / "plan.csv"))
+    written += save_figures(results, out, svg=args.svg)
+    print(f"\nwrote {len(written)} files to {out}/: figures (*.png{', *.svg' if args.svg else ''}) and "
+          f"{', '.join(results)}/{{segments.csv, summary.json, plan.csv}}")
     return 0
 
 

@@ -15,7 +15,7 @@ from ..errors import InputError, SolveError
 from ..simulate import simulate
 
 
-def solve(course, rider, *, power_w: float | None = None, best: bool = False, **_ignored):
+def solve(course, rider, *, power_w: float | None = None, best: bool = False, model=None, **_ignored):
     """Ride at one power throughout.
 
     Parameters
@@ -25,10 +25,12 @@ def solve(course, rider, *, power_w: float | None = None, best: bool = False, **
     best : bool
         Instead, the highest constant power whose maximum exertion is 1
         (found by Brent's method on ``max E(P) - 1``).
+    model : pacing.model.Model, optional
+        Physics and fatigue model (default: the report's).
     """
     t0 = time.perf_counter()
     if best:
-        f = lambda p: simulate(course, rider, p).max_exertion - 1.0  # noqa: E731
+        f = lambda p: simulate(course, rider, p, model=model).max_exertion - 1.0  # noqa: E731
         hi = rider.pmax_w * (1 - 1e-9)
         if f(hi) <= 0:
             power_w = hi
@@ -38,7 +40,7 @@ def solve(course, rider, *, power_w: float | None = None, best: bool = False, **
         power_w = rider.cp_w
     if not power_w > 0:
         raise InputError(f"constant power must be positive, got {power_w!r}")
-    result = simulate(course, rider, float(power_w), method="constant")
+    result = simulate(course, rider, float(power_w), model=model, method="constant")
     result.wall_time_s = time.perf_counter() - t0
     if result.max_exertion > 1.0 + 1e-9:
         result.success = False
