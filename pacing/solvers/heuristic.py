@@ -226,8 +226,8 @@ def solve(course, rider, *, loops: int = 20, rng=None, delta_p_w: float = 10.0, 
         result = simulate(course, rider, run.best_power_w, method="heuristic", nit=sum(run.loop_steps),
                           extras=extras)
         ends = sorted(set(run.loop_ends))
-        result.message = (f"best of {run.loops} loop(s): loop {run.best_loop} ({run.best_time_s:.1f} s); "
-                          f"loops ended by {', '.join(ends)}")
+        result.message = (f"best of {run.loops} loop(s): loop index {run.best_loop} (0-based), "
+                          f"{run.best_time_s:.1f} s; loops ended by {', '.join(ends)}")
         if not result.max_exertion <= 1.0:
             result.success = False
             result.status = 1
