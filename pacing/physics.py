@@ -23,18 +23,38 @@ import numpy as np
 from .errors import InputError
 
 
+_F32 = np.float32
+_THIRD32 = _F32(1.0 / 3.0)
+_ONE32 = _F32(1.0)
+# arccosh is ~7x slower at exactly 1 (a scalar slow path); the c > 1 branch
+# reads max(c, 1 + 2**-22) instead, which moves t by at most 2**-22 / 9 < 3e-8
+# relative for c in (1, 1 + 2**-22]: far inside what the Newton steps repair.
+_ONE_UP32 = _F32(1.0 + 2.0**-22)
+
+
 def depressed_cubic_root(a, b, power_w):
     """Positive root v of ``a v^3 + b v - P = 0`` for a > 0, P >= 0.
 
-    With ``p = b / a``, ``Q = P / a`` and ``r = sqrt(|p| / 3)``,
-    ``c = Q / (2 r^3)``, the real root is ``2 r sinh(asinh(c) / 3)`` for
-    p > 0, ``2 r cosh(acosh(c) / 3)`` (c > 1) or ``2 r cos(acos(c) / 3)``
-    (c <= 1) for p < 0, and ``cbrt(Q)`` for p = 0: forms without the
-    cancellation of Cardano's sum of cube roots.  Where ``|p|`` is so small
-    against ``Q**(2/3)`` that ``c`` exceeds 1e30 (or overflows, or p = 0)
-    the root is ``cbrt(Q)`` to within a relative 2e-20 (``sqrt(-p)`` if
-    Q = 0).  One Newton step polishes the result.  Where no positive root
-    exists (P = 0 and b >= 0) the result is NaN.
+    With ``p = b / a``, ``Q = P / a``, ``r = sqrt(|p| / 3)`` and
+    ``c = Q / (2 r^3)``, the root is ``v = 2 r t(c)`` where t is
+    ``sinh(asinh(c) / 3)`` for p > 0, and for p < 0 ``cos(acos(c) / 3)``
+    (c <= 1, three real roots) or ``cosh(acosh(c) / 3)`` (c > 1): forms
+    without the cancellation of Cardano's sum of cube roots.  Where ``|p|``
+    is so small against ``Q**(2/3)`` that c exceeds 1e30 (or overflows, or
+    p = 0) the root is ``cbrt(Q)`` to within a relative 2e-20 (``sqrt(-p)``
+    if Q = 0).
+
+    Speed: t(c) is evaluated in float32 (numpy's float32 transcendentals
+    are SIMD, 5-15x faster than float64), for every element and every branch,
+    and the right branch is picked by multiplying with 0/1 masks (exact,
+    and unlike ``np.where`` free of branch mispredictions on mixed slopes).
+    The float32 guess is good to ~2e-6 relative for c <= 1e30.  Two Newton
+    steps in float64 then give full double precision: at the largest root
+    ``v^2 >= -p``, so the relative error obeys ``e' <= 3 v^2 e^2 / (3 v^2 + p)
+    <= 1.5 e^2`` (2e-6 -> 6e-12 -> 1e-22, i.e. rounding); where p > 0 and c
+    is tiny (float32 subnormal) the factor ``3 v^2 / (3 v^2 + p) ~ c^2``
+    makes any guess converge at once.  Where no positive root exists (P = 0
+    and b >= 0) the result is NaN.
 
     Parameters
     ----------
@@ -43,37 +63,74 @@ def depressed_cubic_root(a, b, power_w):
     b : array_like
         Linear coefficient, m g (c_r + s) [N].
     power_w : array_like
-        Power [W].
+        Power [W], >= 0.
+
+    Returns
+    -------
+    numpy.ndarray
+        Speed [m/s], in the broadcast shape of the inputs.
     """
     a, b, q = (np.asarray(x, dtype=float) for x in (a, b, power_w))
     p = b / a  # v^3 + p v - Q = 0
     Q = q / a
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        r = np.sqrt(np.abs(p) * (1.0 / 3.0))
-        c = Q / (2.0 * r * r * r)
-        # every branch is evaluated on the whole array: cheaper than masks
-        t = np.where(
-            p > 0,
-            np.sinh(np.arcsinh(c) / 3.0),
-            np.where(c <= 1.0, np.cos(np.arccos(np.minimum(c, 1.0)) / 3.0),
-                     np.cosh(np.arccosh(np.maximum(c, 1.0)) / 3.0)),
-        )
-        v = 2.0 * r * t
+    shape = np.broadcast_shapes(p.shape, Q.shape)
+    p = np.broadcast_to(p, shape).reshape(-1)
+    Q = np.broadcast_to(Q, shape).reshape(-1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+        r = np.abs(p)
+        r *= 1.0 / 3.0
+        np.sqrt(r, out=r)
+        c = r * r
+        c *= r
+        c *= 2.0
+        np.divide(Q, c, out=c)  # c = Q / (2 r^3)
+        huge = ~(c <= 1e30)  # also NaN (Q = r = 0)
+        # -- float32 guess t(c), all three branches on the whole array
+        c32 = c.astype(_F32)
+        pos = p > 0
+        t = np.arcsinh(c32)
+        t *= _THIRD32
+        np.sinh(t, out=t)  # p > 0
+        lo = c32 <= _ONE32
+        w = np.minimum(c32, _ONE32)
+        np.arccos(w, out=w)
+        w *= _THIRD32
+        np.cos(w, out=w)  # p < 0, c <= 1
+        u = np.maximum(c32, _ONE_UP32)
+        np.arccosh(u, out=u)
+        u *= _THIRD32
+        np.cosh(u, out=u)  # p < 0, c > 1
+        # exact selection: where c <= 1e30 all three are finite, and x * 0 = 0
+        t *= pos
+        w *= lo & ~pos
+        u *= ~(lo | pos)
+        t += w
+        t += u
+        v = t.astype(float)
+        v *= r
+        v *= 2.0
         # p = 0 (c = inf), or |p| so small that r**3 underflows (c = inf, or
         # 0/0 = NaN when also Q = 0).  For Q > 0, v**3 + p v = Q is then
         # v = cbrt(Q) (1 - p / (3 Q**(2/3))), and c > 1e30 bounds that
         # correction by 3 (2e30)**(-2/3) < 2e-20; for Q = 0, v = sqrt(-p).
-        huge = ~(c <= 1e30)
         if huge.any():
             v = np.where(huge, np.where(Q > 0, np.cbrt(Q), np.sqrt(-p)), v)
-        # one Newton step polishes the last bits; at the largest root
-        # 3 v^2 + p > 0, so the step is well defined.
-        v2 = v * v
-        v = v - (v2 * v + p * v - Q) / (3.0 * v2 + p)
-    stuck = (q <= 0) & (b >= 0)
+        # -- two Newton steps in float64, in place: v -= (v^3 + p v - Q) / (3 v^2 + p);
+        # at the largest root 3 v^2 + p > 0, so the step is well defined
+        f, d = r, c  # reuse the buffers
+        for _ in range(2):
+            np.multiply(v, v, out=d)  # v^2
+            np.add(d, p, out=f)
+            f *= v
+            f -= Q  # v (v^2 + p) - Q
+            d *= 3.0
+            d += p  # 3 v^2 + p
+            f /= d
+            v -= f
+    stuck = (Q <= 0) & (p >= 0)
     if stuck.any():
         v = np.where(stuck, np.nan, v)
-    return v
+    return v.reshape(shape)
 
 
 def speed_from_power(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_ms2=9.81):

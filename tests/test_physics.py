@@ -27,7 +27,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pacing import InputError, get_preset
-from pacing.physics import power_from_speed, rider_power, rider_speed, speed_from_power
+from pacing.physics import depressed_cubic_root, power_from_speed, rider_power, rider_speed, speed_from_power
 
 RTOL = 1e-9  # issue 2, item 4
 ECMI = dict(mass_kg=80.0, crr=0.003, cda_m2=0.39, rho_kg_m3=1.2, g_ms2=9.81)
@@ -38,8 +38,10 @@ def speed_decimal(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2, dig
 
     Depressed form ``v^3 + p v - Q = 0`` with ``p = b/a``, ``Q = P/a``.  With
     ``D = (Q/2)^2 + (p/3)^3 >= 0`` there is one real root, Cardano's
-    ``cbrt(Q/2 + sqrt(D)) + cbrt(Q/2 - sqrt(D))`` (real cube roots; the
-    cancellation of the two terms is harmless at 50 digits).  With D < 0
+    ``u + w`` with ``u = cbrt(Q/2 + sqrt(D))`` and ``w = -p / (3 u)``,
+    written as ``Q / (u^2 - u w + w^2)`` (as ``u^3 + w^3 = Q``): the plain
+    sum cancels to nothing, even at 50 digits, when Q is tiny (v ~ Q/p) and
+    ``Q/2 - sqrt(D)`` does when Q is huge; this form has neither.  With D < 0
     (three real roots: a descent at low power) Newton's method starts above
     the largest root, ``v0 = sqrt(|p|) + cbrt(Q) + 1`` (there
     ``v0 (v0^2 - |p|) >= cbrt(Q)^3`` so f(v0) >= 0), and f is convex and
@@ -60,8 +62,9 @@ def speed_decimal(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2, dig
             return y if x > 0 else -y
 
         if disc >= 0:
-            root = disc.sqrt()
-            return float(cbrt(Q / 2 + root) + cbrt(Q / 2 - root))
+            u = cbrt(Q / 2 + disc.sqrt())
+            w = -p / (3 * u)
+            return float(Q / (u * u - u * w + w * w))
         f = lambda v: v * v * v + p * v - Q  # noqa: E731
         v = abs(p).sqrt() + cbrt(Q) + 1
         assert f(v) >= 0
@@ -126,6 +129,27 @@ def test_grid_against_complex_cardano():
 def test_edge_cases_against_decimal(power_w, slope):
     got = float(speed_from_power(power_w, slope, **ECMI))
     assert got == pytest.approx(speed_decimal(power_w, slope, **ECMI), rel=RTOL, abs=0)
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_whole_range_of_the_scaled_parameter(sign):
+    # v^3 + p v - Q = 0 with p = +-3 (r = 1) and Q = 2c: the root is 2 t(c),
+    # so this sweeps the one parameter the solution depends on, across the
+    # places where the float32 first guess is weakest: c a float32
+    # subnormal (1e-45..1e-38) or zero, c at 1 (where the three-root and
+    # one-root forms meet), around the 1e30 switch to cbrt(Q), and beyond
+    # float32's range (3.4e38)
+    c = np.concatenate([
+        np.logspace(-300, 40, 120), np.logspace(-46, -37, 20), [0.0],
+        1 + np.logspace(-16, -1, 16), 1 - np.logspace(-16, -1, 16),
+        [1e30 * (1 - 1e-15), 1e30, 1e30 * (1 + 1e-15), 3.4e38, 3.5e38],
+    ])
+    if sign > 0:
+        c = c[c > 0]  # p > 0 and Q = 0: no positive root
+    got = depressed_cubic_root(1.0, 3.0 * sign, 2 * c)
+    kw = dict(mass_kg=1.0, crr=0.0, cda_m2=2.0, rho_kg_m3=1.0, g_ms2=3.0)  # a = 1, b = 3 s
+    want = np.array([speed_decimal(2 * x, float(sign), **kw) for x in c])
+    np.testing.assert_allclose(got, want, rtol=1e-15, atol=0)  # full double precision
 
 
 def test_edge_with_no_rolling_resistance_and_tiny_slope():
