@@ -15,6 +15,7 @@ segments and returned the same powers.  It writes its section of
 from __future__ import annotations
 
 import importlib.util
+import os
 import statistics
 import time
 from pathlib import Path
@@ -27,7 +28,7 @@ from pacing.solvers import heuristic
 
 SEED = 2009
 DELTA_P = 10.0
-REPEAT = 7
+REPEAT = 11
 
 
 def load_oracle():
@@ -43,6 +44,7 @@ def main() -> int:
     course = read_course(ROOT / "tracks" / "ecmi2009-proxy.csv")
     rider = get_preset("ecmi2009")
     oracle = load_oracle()
+    load = os.getloadavg()[0]
 
     fast_times = []
     for _ in range(REPEAT):
@@ -75,13 +77,15 @@ deltaP = {DELTA_P:g} W, Pd = 0 W, initial power 435 W, seed {SEED}: {draws} draw
 | fast (`pacing.solvers.heuristic`), median of {REPEAT} | {fast_med * 1e3:.1f} ms (min {fast_min * 1e3:.1f} ms) | {fast_med / draws * 1e6:.1f} us |
 | plain MATLAB port (`tests/heuristic_oracle.py`), once | {oracle_s:.1f} s | {oracle_s / draws * 1e3:.2f} ms |
 
-Speed-up: **{speedup:.0f}x** (target >= 100x); fast loop {fast_med:.3f} s (target < 1 s).
+Speed-up: **{speedup:.0f}x** on the median, {oracle_s / fast_min:.0f}x on the best (target >= 100x);
+fast loop {fast_med:.3f} s (target < 1 s).
 Same draws, same outcomes and bitwise the same powers from both: **{"yes" if same else "NO"}**.
 
 20 loops (`pacing solve tracks/ecmi2009-proxy.csv --method heuristic --loops 20 --seed {SEED} --delta-p 10`,
 library call, table of levels built once): {twenty_s:.2f} s, best {twenty.total_time_s:.1f} s.
 
-The fast loop's time includes building the table of power levels (speeds,
+Load average at the start: {load:.2f} on {os.cpu_count()} cores (other jobs on the machine slow
+both, the median first).  The fast loop's time includes building the table of power levels (speeds,
 times, exertion increments and gains of every power a segment can take),
 which 20 loops share.
 """
