@@ -20,8 +20,8 @@ Extensions (`pacing.model.Model`), each a change of the same segment:
   ``1/2 m_eff (u_{i+1}^2 - u_i^2) v_i / d_i + F(v_i) v_i + B_i v_i - eta P_i = 0``;
 * braking: a brake force B_i >= 0 [N] and speed bounds from the cornering
   limit;
-* W'bal: a recovery variable b_i >= max(0, CP - P_i) and
-  ``E_i >= E_{i-1} exp(-b_i t_i / W') + (P_i - CP + b_i) t_i / W'``;
+* W'bal: a surplus a_i >= 0 and a deficit b_i >= 0 with
+  ``P_i - CP = a_i - b_i`` and ``E_i >= E_{i-1} exp(-b_i t_i / W') + a_i t_i / W'``;
 * wind, air density, efficiency: in F and eta, through parameters.
 
 Build once, solve many: `PacingNLP` holds the problem for one segment count
@@ -91,7 +91,7 @@ class Structure:
         """Names of the per-segment decision variables, in order."""
         names = ["power", "end_speed" if self.inertia else "speed", "exertion"]
         if self.wbal:
-            names.append("recovery")
+            names += ["surplus", "deficit"]
         if self.brake:
             names.append("brake")
         return tuple(names)
@@ -133,10 +133,11 @@ def make_segment(structure: Structure):
         # ---- path constraints: exertion ------------------------------------
         e, e_prev = w[index["exertion"]], w_prev[index["exertion"]]
         if structure.wbal:
-            b = ps * w[index["recovery"]]  # b >= max(0, CP - P): the deficit below CP
-            spend = (power - par["cp_w"] + b) * seg_time / par["awc_j"]
+            # P - CP = a - b with a, b >= 0: the surplus above CP is spent, the deficit below recovers
+            a, b = ps * w[index["surplus"]], ps * w[index["deficit"]]
+            spend = a * seg_time / par["awc_j"]
             constraints.append(e - e_prev * ca.exp(-b * seg_time / par["awc_j"]) - spend)
-            constraints.append((b + power - par["cp_w"]) / ps)
+            constraints.append((a - b - power + par["cp_w"]) / ps)
         else:
             rate = (par["pmax_w"] - par["cp_w"]) * (power - par["cp_w"]) / (par["awc_j"] * (par["pmax_w"] - power))
             constraints.append(e - e_prev - rate * seg_time)
@@ -216,13 +217,14 @@ class PacingNLP:
             "speed": (speed_lb / SPEED_SCALE_MS * ones, speed_ub / SPEED_SCALE_MS,
                       np.minimum(warm_speed, speed_ub) / SPEED_SCALE_MS),
             "exertion": (0 * ones, ones, np.clip(warm.exertion, 0.0, 1.0)),
-            "recovery": (0 * ones, inf * ones, np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
+            "surplus": (0 * ones, inf * ones, np.maximum(warm.power_w - rider.cp_w, 0.0) / ps),
+            "deficit": (0 * ones, inf * ones, np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
             "brake": (0 * ones, inf * ones, warm.series.get("brake_n", 0 * ones) / mg),
         }
         columns["end_speed"] = columns["speed"]
         lbx, ubx, x0 = (np.column_stack([columns[v][j] for v in st.variables]).ravel() for j in range(3))
         lbg = np.zeros(st.n_constraints * n)
-        ubg = np.column_stack([0 * ones, inf * ones] + ([inf * ones] if st.wbal else [])).ravel()
+        ubg = np.column_stack([0 * ones, inf * ones] + ([0 * ones] if st.wbal else [])).ravel()
         # ---- solve -------------------------------------------------------
         solver = self.nlp.solver
         sol = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
