@@ -70,8 +70,10 @@ def test_turn_radius_of_a_circle():
     radius = turn_radius_m(course, window_m=8 * chord)
     # with the window a whole number of chords the three points lie on the circle: exact
     np.testing.assert_allclose(radius[8:-8], r, rtol=1e-9)
-    # between vertices the points lie on chords: the sagitta error is below (chord / r)^2
-    assert np.allclose(turn_radius_m(course, window_m=5.0)[10:-10], r, rtol=(chord / r) ** 2)
+    # between vertices the points lie on chords, up to a sagitta chord^2 / (8 r) inside the circle,
+    # against a triangle height of about w^2 / (2 r): a relative error below chord^2 / (2 w^2)
+    w = 5.0
+    assert np.allclose(turn_radius_m(course, window_m=w)[10:-10], r, rtol=chord**2 / (2 * w**2))
 
 
 def test_inertia_converges_to_the_ode(rider):
