@@ -249,7 +249,8 @@ def solve_with_model(course, rider, method: str, args, model):
     result = solve(course, rider, method, **solver_options(args, method, model))
     if method == "heuristic" and not model.is_report:
         again = simulate(course, rider, result.power_w, model=model, method="heuristic",
-                         nit=result.nit, wall_time_s=result.wall_time_s, extras=dict(result.extras))
+                         nit=result.nit, wall_time_s=result.wall_time_s,
+                         extras={**result.extras, "model": model.name})  # not the heuristic's "report"
         again.success = result.success and again.max_exertion <= 1 + 1e-9
         again.status = 0 if again.success else 1
         again.message = f"{result.message}; plan of the report's model re-simulated under model {model.name!r}"
