@@ -221,6 +221,16 @@ def test_a_start_where_the_rider_stops_says_where(rider):
         heuristic.solve(course, rider, loops=1, rng=1, p_init_w=0.0)
 
 
+def test_runs_on_the_reports_model_only(rider):
+    from pacing.model import Model
+
+    course = small_course(2)
+    res = heuristic.solve(course, rider, loops=1, rng=2, delta_p_w=25.0, model=Model.report())
+    assert res.success and res.extras["model"] == "report"
+    with pytest.raises(InputError, match="report's model only"):
+        heuristic.solve(course, rider, loops=1, rng=2, model=Model.realistic())
+
+
 def test_defaults(rider):
     course = small_course(2)
     res = heuristic.solve(course, rider, loops=1, rng=2, delta_p_w=25.0)

@@ -161,7 +161,7 @@ _cumsum = np.add.accumulate
 
 
 def solve(course, rider, *, loops: int = 20, rng=None, delta_p_w: float = 10.0, p_down_w: float | None = None,
-          p_init_w=None, progress: bool = False):
+          p_init_w=None, progress: bool = False, model=None):
     """Best of `loops` runs of the report's greedy heuristic.
 
     Parameters
@@ -181,6 +181,10 @@ def solve(course, rider, *, loops: int = 20, rng=None, delta_p_w: float = 10.0, 
         the critical power ``rider.cp_w``.
     progress : bool
         A tqdm bar over the loops on stderr (only when stderr is a terminal).
+    model : pacing.model.Model, optional
+        Must be the report's model (the default): the heuristic is the
+        report's algorithm on the report's physics and fatigue.  To ride its
+        plan under another model, re-simulate ``result.power_w`` there.
 
     Returns
     -------
@@ -198,7 +202,14 @@ def solve(course, rider, *, loops: int = 20, rng=None, delta_p_w: float = 10.0, 
     InputError
         For bad settings, or an initial plan in which the rider would stop.
     """
+    from ..model import Model
+
     t0 = time.perf_counter()
+    if model is None:
+        model = Model.report()
+    elif not model.is_report:
+        raise InputError(f"the heuristic runs on the report's model only, not on model {model.name!r}; "
+                         "re-simulate its plan under that model instead")
     run = distribute_power(course, rider, loops=loops, rng=rng, delta_p_w=delta_p_w, p_down_w=p_down_w,
                            p_init_w=p_init_w, progress=progress)
     extras = {
@@ -218,13 +229,13 @@ def solve(course, rider, *, loops: int = 20, rng=None, delta_p_w: float = 10.0, 
     if extras["seed"] is not None:
         extras["seed"] = int(extras["seed"])
     if run.best_loop is None:
-        result = simulate(course, rider, run.best_power_w, method="heuristic", success=False, status=2,
+        result = simulate(course, rider, run.best_power_w, model=model, method="heuristic", success=False, status=2,
                           message=(f"the initial plan already exhausts the rider (max exertion "
                                    f"{run.initial_max_exertion:.4f}); lower p_init_w or p_down_w"),
                           nit=0, extras=extras)
     else:
-        result = simulate(course, rider, run.best_power_w, method="heuristic", nit=sum(run.loop_steps),
-                          extras=extras)
+        result = simulate(course, rider, run.best_power_w, model=model, method="heuristic",
+                          nit=sum(run.loop_steps), extras=extras)
         ends = sorted(set(run.loop_ends))
         result.message = (f"best of {run.loops} loop(s): loop index {run.best_loop} (0-based), "
                           f"{run.best_time_s:.1f} s; loops ended by {', '.join(ends)}")
