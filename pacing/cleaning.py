@@ -5,8 +5,8 @@ counted in the cleaning report (``course.meta["cleaning"]``):
 
 1. consecutive points at the same latitude and longitude are dropped (a
    device standing still, a route planner's doubled vertex);
-2. latitude and longitude become local east/north metres along WGS84
-   geodesics (`pacing.geodesy`);
+2. latitude and longitude become metres east and north of the start
+   (azimuthal equidistant projection on WGS84, `pacing.geodesy`);
 3. missing elevations are interpolated linearly in distance (held constant
    before the first and after the last known one); a track without any
    elevation is an error;
@@ -48,7 +48,7 @@ import numpy as np
 
 from .course import Course
 from .errors import InputError
-from .geodesy import local_east_north
+from .geodesy import geodesic_steps, local_east_north
 from .gps import GpsTrack
 
 #: Default longest segment of a GPS course [m].
@@ -93,7 +93,7 @@ def hysteresis_ascent_m(z_m, threshold_m: float = HYSTERESIS_M) -> float:
     up, ref = 0.0, float(z[0])
     for value in z[1:]:
         if value - ref >= threshold_m:
-            up += value - ref
+            up += float(value) - ref
             ref = float(value)
         elif ref - value >= threshold_m:
             ref = float(value)
@@ -265,6 +265,7 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
         s_out = split_long(s[simplify(x, y, tolerance_m)], segment_length_m)
     else:
         s_out = s
+    s_out = np.unique(s_out)  # sorted; a step of zero length (points nanometres apart) goes
     xo, yo = np.interp(s_out, s, x), np.interp(s_out, s, y)
     z_plain = np.interp(s_out, s, z)
     if smooth_m or deadband_m:
@@ -343,9 +344,10 @@ def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float 
     keep = drop_duplicates(track.lat_deg, track.lon_deg)
     if len(keep) < 2:
         raise InputError(f"{path}: all {track.n_points} points are at the same position; a course needs two")
-    x, y = local_east_north(track.lat_deg[keep], track.lon_deg[keep])
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])  # the geodesic lengths
-    z, filled = fill_elevation(s, track.ele_m[keep], name=str(path))
+    lat, lon = track.lat_deg[keep], track.lon_deg[keep]
+    steps, _ = geodesic_steps(lat, lon)
+    z, filled = fill_elevation(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep], name=str(path))
+    x, y = local_east_north(lat, lon)
     xo, yo, zo, report = clean_points(x, y, z, segment_length_m=segment_length_m, smooth_m=smooth_m,
                                       deadband_m=deadband_m, max_grade=max_grade, name=str(path))
     report = {
@@ -353,7 +355,7 @@ def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float 
         "points_without_position": int(track.points_without_position),
         "duplicates_dropped": int(track.n_points - len(keep)),
         "elevations_interpolated": int(filled),
-        "distance_geodesic_m": round(float(s[-1]), 1),
+        "distance_geodesic_m": round(float(steps.sum()), 1),
         **report,
     }
     meta = {

@@ -1,25 +1,28 @@
 """Latitude and longitude to metres: geodesics on the WGS84 ellipsoid.
 
 A GPS track is a list of (latitude, longitude) points.  The model needs a
-plane polyline of points (x, y) [m] east and north, whose segment lengths
-are the true ground distances and whose directions are the true headings.
-Each step between consecutive points is solved as a geodesic on the WGS84
-ellipsoid with geographiclib (Karney's algorithms, accurate to about 15 nm
-at any distance), and the local coordinates are built step by step::
+plane polyline of points (x, y) [m] east and north whose segment lengths
+are the ground distances and whose directions are the headings.  Both come
+from geodesics on the WGS84 ellipsoid, solved with geographiclib (Karney's
+algorithms, accurate to about 15 nm at any distance):
 
-    x_{i+1} = x_i + s_i sin(a_i),   y_{i+1} = y_i + s_i cos(a_i)
-
-where ``s_i`` is the geodesic length and ``a_i`` the mean of its azimuths at
-the two ends.  So every segment of the course has exactly its geodesic
-length and heading.  The points are the same as those of an azimuthal
-equidistant projection around the start to within a relative error of about
-``(r / R)^2`` (``r`` the distance from the start, ``R`` the earth's radius):
-1e-4 at 60 km, which no pacing result can see.
+* `geodesic_steps`: length and heading of each step between consecutive
+  points, the distances of the course;
+* `local_east_north`: the azimuthal equidistant projection around the
+  start, ``x = r sin(a)``, ``y = r cos(a)`` with ``r`` the geodesic
+  distance from the start and ``a`` its azimuth there.  Distances from the
+  start are exact; a segment at distance ``r`` from the start is
+  lengthened by at most ``(r / R)^2 / 6`` (``R`` the earth's radius): 4e-5
+  at 100 km, which no pacing result can see.  Directions are relative to
+  north at the start, which differs from local north by the meridians'
+  convergence (0.4 degrees 60 km east of a start at 46 N).
 
 References
 ----------
 .. [1] C. F. F. Karney, "Algorithms for geodesics", J. Geodesy 87, 43-55,
    2013, doi:10.1007/s00190-012-0578-z.
+.. [2] J. P. Snyder, "Map Projections: A Working Manual", USGS Professional
+   Paper 1395, 1987, section 25 (azimuthal equidistant).
 """
 from __future__ import annotations
 
@@ -67,12 +70,24 @@ def geodesic_length_m(lat_deg, lon_deg) -> float:
 
 
 def local_east_north(lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
-    """Local coordinates (x east, y north) [m] of a track, the start at (0, 0).
+    """Azimuthal equidistant coordinates (x east, y north) [m] around the first point.
 
-    Built from the geodesic steps (see the module doc), so segment lengths
-    and headings are the geodesic ones.
+    Parameters
+    ----------
+    lat_deg, lon_deg : array_like
+        Latitude and longitude of the points [degrees], WGS84.
+
+    Returns
+    -------
+    x_m, y_m : numpy.ndarray
+        East and north of the first point [m] (see the module doc).
     """
-    length, heading = geodesic_steps(lat_deg, lon_deg)
-    x = np.concatenate([[0.0], np.cumsum(length * np.sin(heading))])
-    y = np.concatenate([[0.0], np.cumsum(length * np.cos(heading))])
+    lat = np.asarray(lat_deg, dtype=float)
+    lon = np.asarray(lon_deg, dtype=float)
+    x = np.zeros(len(lat))
+    y = np.zeros(len(lat))
+    for i in range(1, len(lat)):
+        g = _WGS84.Inverse(lat[0], lon[0], lat[i], lon[i], _MASK)
+        a = np.radians(g["azi1"])
+        x[i], y[i] = g["s12"] * np.sin(a), g["s12"] * np.cos(a)
     return x, y

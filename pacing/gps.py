@@ -28,6 +28,7 @@ from __future__ import annotations
 import io as _io
 import math
 import re
+import struct
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
@@ -216,6 +217,8 @@ def _xml_text(data: bytes, path) -> str:
         raise InputError(f"{path}: unknown XML encoding {encoding!r}") from None
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not valid {encoding} text (byte {exc.start})") from None
+    except (UnicodeError, ValueError, TypeError) as exc:  # odd codecs (idna, ...) fail in their own ways
+        raise InputError(f"{path}: not valid {encoding} text ({_one_line(exc)})") from None
 
 
 # -- GPX ------------------------------------------------------------------------
@@ -353,10 +356,13 @@ def parse_fit(data: bytes, path="track.fit") -> GpsTrack:
         raise InputError(f"{path}: corrupt FIT file, CRC mismatch ({_one_line(exc)})") from None
     except fitdecode.FitError as exc:
         raise InputError(f"{path}: malformed FIT file ({_one_line(exc)})") from None
-    except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError, UnicodeError) as exc:
+    except (struct.error, ValueError, TypeError, LookupError, AttributeError, ArithmeticError, UnicodeError,
+            NotImplementedError, AssertionError) as exc:
+        # fitdecode checks some invariants of the stream with assert (found by tests/test_fuzz_readers.py)
         raise InputError(f"{path}: malformed FIT file ({_one_line(exc)})") from None
     if not rows:
         what = f"{skipped} records, none with a position" if skipped else "no records"
         raise InputError(f"{path}: {what} in this FIT file")
     return _finish(path, "fit", rows, name=None, kind="records", parts=max(files, 1),
                    points_without_position=skipped)
+

@@ -25,6 +25,7 @@ import gzip
 import io as _io
 import math
 import re
+import zlib
 from pathlib import Path
 
 from .course import Course
@@ -56,7 +57,7 @@ def read_bytes(path: str | Path, limit: int = MAX_FILE_BYTES) -> bytes:
         try:
             with gzip.GzipFile(fileobj=_io.BytesIO(data)) as fh:
                 data = fh.read(limit + 1)
-        except (OSError, EOFError) as exc:
+        except (OSError, EOFError, zlib.error) as exc:  # zlib.error: a corrupt deflate stream
             raise InputError(f"{path}: corrupt gzip file ({exc})") from None
         if len(data) > limit:
             raise InputError(f"{path}: decompressed size is more than the limit of {limit} bytes")

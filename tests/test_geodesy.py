@@ -1,0 +1,69 @@
+"""WGS84 geodesics and local east/north coordinates against closed forms and published values."""
+import math
+
+import numpy as np
+import pytest
+from geographiclib.geodesic import Geodesic
+
+from pacing.course import Course
+from pacing.geodesy import geodesic_length_m, geodesic_steps, local_east_north
+
+A_M = 6378137.0  # WGS84 semi-major axis
+
+
+def test_quarter_meridian():
+    # WGS84 quarter meridian, equator to pole: 10 001 965.729 m (NIMA TR8350.2 / Karney)
+    assert geodesic_length_m([0.0, 90.0], [0.0, 0.0]) == pytest.approx(10_001_965.729, abs=1e-3)
+
+
+def test_degree_of_longitude_on_the_equator():
+    # along the equator a geodesic (shorter than half way round) is the equator: a * pi / 180
+    assert geodesic_length_m([0.0, 0.0], [10.0, 11.0]) == pytest.approx(A_M * math.pi / 180, abs=1e-6)
+
+
+def test_haversine_is_within_half_a_percent():
+    lat, lon = [46.0, 46.3, 45.9], [14.0, 14.2, 14.6]
+    r = 6371008.8
+    hav = 0.0
+    for a, b, c, d in zip(lat, lon, lat[1:], lon[1:]):
+        p1, p2, dl = math.radians(a), math.radians(c), math.radians(d - b)
+        h = math.sin((p2 - p1) / 2) ** 2 + math.cos(p1) * math.cos(p2) * math.sin(dl / 2) ** 2
+        hav += 2 * r * math.asin(math.sqrt(h))
+    assert geodesic_length_m(lat, lon) == pytest.approx(hav, rel=0.005)
+    assert geodesic_length_m(lat, lon) != pytest.approx(hav, rel=1e-5)  # and it is not a haversine
+
+
+def test_east_north_directions_and_headings():
+    x, y = local_east_north([46.0, 46.001, 46.001], [14.0, 14.0, 14.001])
+    assert x[1] == pytest.approx(0.0, abs=1e-9) and y[1] > 100
+    assert x[2] - x[1] > 70 and y[2] - y[1] == pytest.approx(0.0, abs=1e-3)
+    course = Course(x, y, [0.0, 1.0, 2.0])
+    np.testing.assert_allclose(course.heading_rad, [0.0, math.pi / 2], atol=1e-4)
+
+
+def test_steps_are_the_geodesics():
+    rng = np.random.default_rng(5)
+    lat = 46.0 + np.cumsum(rng.normal(0, 2e-4, 200))
+    lon = 14.0 + np.cumsum(rng.normal(0, 2e-4, 200))
+    length, heading = geodesic_steps(lat, lon)
+    for i in (0, 77, 198):
+        g = Geodesic.WGS84.Inverse(lat[i], lon[i], lat[i + 1], lon[i + 1])
+        assert length[i] == pytest.approx(g["s12"], rel=1e-12)
+        assert math.degrees(heading[i]) % 360 == pytest.approx(g["azi1"] % 360, abs=0.01)
+
+
+def test_azimuthal_equidistant_segments_keep_their_length():
+    # a 60 km wandering track: distances from the start are exact, and each
+    # segment is longer than its geodesic by at most (r/R)^2 / 6
+    lat = np.linspace(46.0, 46.4, 400) + 0.05 * np.sin(np.linspace(0, 9, 400))
+    lon = np.linspace(14.0, 14.5, 400)
+    x, y = local_east_north(lat, lon)
+    g = Geodesic.WGS84.Inverse(lat[0], lon[0], lat[-1], lon[-1])
+    r = np.hypot(x[-1], y[-1])
+    assert r == pytest.approx(g["s12"], rel=1e-12) and r > 50_000
+    assert math.degrees(math.atan2(x[-1], y[-1])) == pytest.approx(g["azi1"], abs=1e-9)
+    length, _ = geodesic_steps(lat, lon)
+    ratio = np.hypot(np.diff(x), np.diff(y)) / length
+    bound = (r / 6.35e6) ** 2 / 6
+    assert np.all(np.abs(ratio - 1) < bound + 1e-9)
+    assert np.sum(np.hypot(np.diff(x), np.diff(y))) == pytest.approx(length.sum(), rel=1e-4)
