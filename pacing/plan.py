@@ -10,22 +10,29 @@ Two ways to cut the course (``by=``):
 
 ``"km"`` (the default)
     One row per kilometre of the course (the last row is the remainder).
-    Every head unit shows distance, so "km 17: 510 W" is the easiest target
-    to follow, and a row never hides more than a kilometre of variation.
+    Every head unit shows distance, so this is the easiest **schedule** to
+    check ("at km 17 after 0:29:44"), but a poor set of power targets where
+    a kilometre mixes a climb with a descent: its mean power is too little
+    for the climb and wasted on the descent (see `terrain_sections`: riding
+    the per-km targets keeps only a fifth of the optimum's gain on the
+    proxy course).  ``min_power_w``/``max_power_w`` show such rows.
 ``"climb"``
-    One row per climb, descent or flat stretch, found from the elevation
-    profile (`terrain_sections`).  The optimal power follows the terrain
-    (above critical power on climbs, close to zero on steep descents, a
-    little below CP on flats), so cutting where the
-    grade changes character gives the fewest rows with the least variation
-    of power inside a row.  See `terrain_sections` for the rule and why.
+    One row per climb, descent or flat stretch of at least 300 m, found
+    from the elevation profile (`terrain_sections`).  The optimal power
+    follows the terrain (above critical power on climbs, close to zero on
+    steep descents, near CP on flats), so cutting where the grade changes
+    character gives **targets** with little variation of power inside a
+    row; riding them keeps most of the optimum's gain.
 
 How the numbers are made
 ------------------------
 Row edges need not fall on segment ends: a segment that straddles an edge
 is split there.  Within a segment power and speed are constant, so its time
 splits in proportion to distance, and the rows' distances and times add up
-exactly to the course length and the finish time.
+exactly to the course length and the finish time.  (With the extended
+model's acceleration the speed varies inside a segment; the split is then
+proportional to distance as an approximation, off by a fraction of one
+segment's time at a row edge; the totals stay exact.)
 
 * ``target_power_w`` is the **time-weighted** mean power of the row,
   ``sum(P_i t_i) / sum(t_i)``: the rider's average-power display over the
@@ -57,7 +64,7 @@ from .result import Result, hms
 #: Grade [-] above which a stretch is a climb (below minus it, a descent).
 CLIMB_GRADE = 0.02
 #: Shortest section of a by="climb" plan [m].
-MIN_SECTION_M = 500.0
+MIN_SECTION_M = 300.0
 PLAN_BY = ("km", "climb")
 
 COLUMNS = ["section", "kind", "start_km", "end_km", "distance_m", "grade_pct", "start_elevation_m",
@@ -79,18 +86,28 @@ def terrain_sections(course, *, climb_grade: float = CLIMB_GRADE, min_length_m: 
     The rule:
 
     1. Each segment is a *climb* (grade >= `climb_grade`, 2 %), a *descent*
-       (grade <= -`climb_grade`) or *flat*.  2 % is about where a rider
-       feels the road go up: at 40 km/h on 2 % gravity already takes as much
-       power as the air, and the optimal power departs from the flat value.
+       (grade <= -`climb_grade`) or *flat*.  At 2 % the road is felt as a
+       climb: for the report's rider at 40 km/h gravity then takes about
+       175 W, half as much as the air (320 W), and the optimal power
+       departs clearly from its value on the flat.
     2. Neighbouring segments of the same kind are joined into sections.
-    3. While a section is shorter than `min_length_m` (500 m), the shortest
+    3. While a section is shorter than `min_length_m` (300 m), the shortest
        one is merged into the neighbour whose mean grade is closest to its
        own, the merged section's kind is set by its mean grade, and
-       neighbours of the same kind are joined again.  500 m is about a
-       minute on a climb: shorter targets cannot be followed (a power meter
-       averages over seconds, a rider reacts slower), and ramps, the rounded
-       top of a climb and a short dip are better ridden as part of the climb
+       neighbours of the same kind are joined again.  Ramps, the rounded top
+       of a climb and a short dip are then ridden as part of the climb
        around them.
+
+    Why 300 m: it is 30 s at 40 km/h, about the shortest effort a rider can
+    hold to a number on a power meter that averages over 3-10 s; and riding
+    the sections' targets must keep the optimum's gain.  On the proxy
+    course (rider ``ecmi2009``), riding the NLP plan's targets
+    (`plan_power` and `simulate`) keeps 150 s of its 174 s gain over
+    constant critical power with 300 m sections (58 rows), 117 s with
+    500 m (45 rows) and 79 s with 800 m; a per-km plan keeps only 32 s,
+    because its rows mix 0 W descents with pedalled flats.  On the real
+    course of ``notebooks/03-real-course.ipynb``: 91 s of 169 s with 300 m,
+    66 s with 500 m, 30 s per km.
 
     Section edges are segment ends, so the terrain is never cut inside a
     straight piece of road.
