@@ -366,3 +366,50 @@ def parse_fit(data: bytes, path="track.fit") -> GpsTrack:
     return _finish(path, "fit", rows, name=None, kind="records", parts=max(files, 1),
                    points_without_position=skipped)
 
+
+# -- more side data (ride files) -------------------------------------------------
+def point_fields(data: bytes, path, fmt: str, fields: dict) -> dict:
+    """Further recorded numbers of the points `parse_gpx` / `parse_tcx` keep, in their order.
+
+    Used by `pacing.ride.read_ride` for the device's distance and speed,
+    which a `GpsTrack` does not hold.
+
+    Parameters
+    ----------
+    data : bytes
+        The bytes given to `parse_gpx` or `parse_tcx` (call that first: it
+        is the safety gate and the validation).
+    path : str or Path
+        For messages.
+    fmt : str
+        ``"gpx"`` or ``"tcx"``.
+    fields : dict of str to set of str
+        For each output name, the local tag names (lower case) to look for:
+        under a GPX point's ``<extensions>``; anywhere under a TCX
+        ``Trackpoint`` (``DistanceMeters`` is a child, ``Speed`` sits in the
+        ``TPX`` extension).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        One array per field, one value per point of the track; NaN where absent.
+    """
+    if fmt == "gpx":
+        import gpxpy
+
+        gpx = gpxpy.parse(_xml_text(data, path))
+        pieces = [seg.points for trk in gpx.tracks for seg in trk.segments if seg.points]
+        if not pieces:
+            pieces = [rte.points for rte in gpx.routes if rte.points]
+        points = [getattr(p, "extensions", None) or [] for piece in pieces for p in piece]
+    elif fmt == "tcx":
+        points = []
+        for el in parse_xml(data, path, "TCX").iter():
+            if _local(el.tag) == "Trackpoint":
+                pos = _child(el, "Position")
+                if pos is not None and _child(pos, "LatitudeDegrees") is not None \
+                        and _child(pos, "LongitudeDegrees") is not None:
+                    points.append([el])
+    else:
+        raise InputError(f"{path}: no point fields for format {fmt!r}; expected 'gpx' or 'tcx'")
+    return {key: np.array([_search(p, names) for p in points], dtype=float) for key, names in fields.items()}

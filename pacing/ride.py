@@ -1,0 +1,118 @@
+"""Recorded rides: the samples of a GPX, TCX or FIT file with time stamps.
+
+`read_ride` turns a ride file into a table of samples, one row per point
+the GPS readers (`pacing.gps`) keep, in file order:
+
+============  ==========================================================
+column        meaning
+============  ==========================================================
+time_s        time since the first sample [s]
+distance_m    distance ridden since the first sample [m]
+elevation_m   recorded elevation [m] (NaN where the point has none)
+speed_ms      recorded speed [m/s] (NaN where the file has none)
+power_w       recorded power [W] (NaN where the file has none)
+============  ==========================================================
+
+The distance is the device's own (TCX ``DistanceMeters``, usually from a
+wheel sensor or the GPS chip's Doppler track) when every point has one;
+otherwise the geodesic length of the path on WGS84 (`pacing.geodesy`,
+geographiclib).  The speed is the device's (TCX ``TPX/Speed``, GPX
+``gpxtpx:speed``); nothing is derived here.  The table's ``attrs`` say
+where each came from (``distance_source``, ``speed_source``), the format,
+the start time and how many points without a time stamp were dropped.
+
+Parsing is `pacing.gps`'s: defusedxml for the XML, gpxpy for GPX.  Unlike
+a course, a ride is not cleaned: the calibration (`pacing.calibrate`)
+decides which samples it trusts.
+"""
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+COLUMNS = ("time_s", "distance_m", "elevation_m", "speed_ms", "power_w")
+
+_DISTANCE_TAGS = {"distancemeters"}
+_SPEED_TAGS = {"speed"}
+
+
+def read_ride(path: str | Path):
+    """The samples of a recorded ride with time stamps and power.
+
+    Parameters
+    ----------
+    path : str or Path
+        A GPX, TCX or FIT file, optionally gzip-compressed.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``time_s``, ``distance_m``, ``elevation_m``, ``speed_ms``,
+        ``power_w`` (see the module doc), one row per point with a time
+        stamp; ``attrs`` as in the module doc.
+
+    Raises
+    ------
+    InputError
+        One line naming the file: not a GPS file, malformed, no time
+        stamps, time running backwards, no power.
+    """
+    import pandas as pd
+
+    from . import gps
+    from .geodesy import geodesic_steps
+    from .io import read_bytes, read_track
+
+    track = read_track(path)  # every check of the file, and the points
+    n, fmt = track.n_points, track.format
+    if fmt in ("gpx", "tcx"):
+        extra = gps.point_fields(read_bytes(path), path, fmt, {"distance_m": _DISTANCE_TAGS, "speed_ms": _SPEED_TAGS})
+        if any(len(v) != n for v in extra.values()):  # the two walks over the file disagree: a bug, not the file
+            raise RuntimeError(f"{path}: point_fields found {len(extra['distance_m'])} points, the reader {n}")
+    else:
+        extra = {"distance_m": np.full(n, np.nan), "speed_ms": np.full(n, np.nan)}
+
+    t = np.asarray(track.time_s, dtype=float)
+    timed = np.isfinite(t)
+    if not timed.any():
+        raise InputError(f"{path}: no time stamps; a ride to calibrate from needs the time of each point")
+    if not np.isfinite(track.power_w).any():
+        raise InputError(f"{path}: no power values; a ride to calibrate from needs a power meter's record")
+    order = np.flatnonzero(timed)
+    back = np.flatnonzero(np.diff(t[order]) < 0)
+    if len(back):
+        i = order[back[0] + 1]
+        raise InputError(f"{path}: point {i + 1}: time stamp {gps._iso(t[i])} is earlier than the point before")
+
+    if np.isfinite(extra["distance_m"]).all():
+        distance = extra["distance_m"] - extra["distance_m"][0]
+        distance_source = "device"
+    else:
+        steps, _ = geodesic_steps(track.lat_deg, track.lon_deg)
+        distance = np.concatenate([[0.0], np.cumsum(steps)])
+        distance_source = "geodesic"
+    speed = extra["speed_ms"]
+    speed_source = "device" if np.isfinite(speed).any() else "none"
+
+    frame = pd.DataFrame({
+        "time_s": t[order] - t[order[0]],
+        "distance_m": distance[order] - distance[order[0]],
+        "elevation_m": np.asarray(track.ele_m, dtype=float)[order],
+        "speed_ms": speed[order],
+        "power_w": np.asarray(track.power_w, dtype=float)[order],
+    })
+    frame.attrs.update({
+        "source": str(path),
+        "name": Path(str(path)).name,
+        "format": fmt,
+        "start_time": datetime.fromtimestamp(float(t[order[0]]), tz=timezone.utc).isoformat().replace("+00:00", "Z"),
+        "distance_source": distance_source,
+        "speed_source": speed_source,
+        "points_without_time": int(n - len(order)),
+        "points_without_position": int(track.points_without_position),
+    })
+    return frame
