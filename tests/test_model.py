@@ -154,3 +154,19 @@ def test_bad_model_options_fail_loudly():
         Model(efficiency=1.5)
     with pytest.raises(InputError, match="grip"):
         Model(grip=-1)
+
+
+@pytest.mark.parametrize("track", sorted(p.name for p in __import__("pathlib").Path(__file__).resolve().parents[1]
+                                         .joinpath("tracks").iterdir()
+                                         if p.suffix in (".csv", ".gpx", ".tcx", ".fit", ".gz")))
+def test_realistic_preset_solves_every_bundled_course(track, capsys):
+    from pacing.cli import main
+
+    from .conftest import TRACKS
+
+    rider = "ecmi2009" if track.startswith("ecmi2009") else str(TRACKS / "riders" / "amateur-75kg-cp250.toml")
+    assert main(["solve", str(TRACKS / track), "--preset", "realistic", "--rider", rider, "--json"]) == 0
+    import json
+
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["success"] and summary["max_exertion"] <= 1 + 1e-6 and summary["model"] == "realistic"

@@ -1,0 +1,64 @@
+"""Speed and robustness with every extension on (issue 6, item 7).
+
+The riderman time-trial course (17 km, ../shared/tracks/real, not
+redistributable, so read from there) with `Model.realistic()` and the
+amateur rider of tracks/riders, at segment lengths from 10 m to 200 m:
+build and solve time (a fresh build for each length), IPOPT iterations,
+success.  Best of a few repeats, since other work may share the 2 cores.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _report import write_section  # noqa: E402
+
+from pacing import load_rider, read_course  # noqa: E402
+from pacing.model import Model  # noqa: E402
+from pacing.solvers.nlp import PacingNLP, Structure, default_ipopt_options  # noqa: E402
+
+COURSE = ROOT.parent / "shared" / "tracks" / "real" / "riderman-itt-17km-course.gpx"
+RIDER = ROOT / "tracks" / "riders" / "amateur-75kg-cp250.toml"
+LENGTHS_M = (10, 20, 50, 100, 150, 200)
+REPEATS = 3
+
+
+def main() -> int:
+    if not COURSE.exists():
+        print(f"{COURSE} is absent: this benchmark needs ../shared/tracks/real", file=sys.stderr)
+        return 0
+    rider = load_rider(RIDER)
+    model = Model.realistic()
+    rows = ["| segment length | segments | build [s] | solve [s] | total [s] | iterations | success | time |",
+            "|---|---|---|---|---|---|---|---|"]
+    for length in LENGTHS_M:
+        course = read_course(COURSE, segment_length_m=length)
+        best = None
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            problem = PacingNLP(course.n_segments, Structure.of(model), default_ipopt_options())
+            t1 = time.perf_counter()
+            result = problem.solve(course, rider, model=model)
+            t2 = time.perf_counter()
+            if best is None or t2 - t0 < best[2]:
+                best = (t1 - t0, t2 - t1, t2 - t0, result)
+        build, solve, total, result = best
+        line = (f"| {length} m | {course.n_segments} | {build:.3f} | {solve:.3f} | {total:.3f} | {result.nit} | "
+                f"{result.success} | {result.summary()['time_hms']} |")
+        print(line, flush=True)
+        rows.append(line)
+    body = ("Riderman ITT course (17.2 km), `Model.realistic()` (inertia with a standing start, W'bal, "
+            "efficiency 0.976, air density from altitude, cornering limit with grip 0.6), rider "
+            "`tracks/riders/amateur-75kg-cp250.toml`; a fresh build at each length, best of "
+            f"{REPEATS}.\n\n" + "\n".join(rows))
+    write_section("extensions", "Every extension on: the riderman course", "python benchmarks/bench_extensions.py",
+                  body)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
