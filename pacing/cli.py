@@ -1,4 +1,4 @@
-"""Command line: ``pacing simulate|solve|compare|demo ...``.
+"""Command line: ``pacing simulate|solve|compare|demo|serve ...``.
 
 ``main(argv)`` returns the exit status: 0 success, 1 a solve that failed,
 2 bad input (one line on stderr; a traceback only with ``--debug``).
@@ -139,6 +139,12 @@ def get_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--debug", action="store_true")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("serve", help="the web page: upload a course, set the rider, get the plan (needs pacing[web])")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0 picks a free one)")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.set_defaults(func=cmd_serve)
     return parser
 
 
@@ -405,6 +411,14 @@ def demo_solve(course, rider, args) -> int:
     print(f"\nwrote {len(written)} files to {out}/: figures (*.png{', *.svg' if args.svg else ''}) and "
           f"{', '.join(results)}/{{segments.csv, summary.json, plan.csv}}")
     return 0
+
+
+def cmd_serve(args) -> int:
+    try:
+        from .web.app import serve
+    except ImportError as exc:
+        raise InputError(f"pacing serve needs the web extra ({exc.name} is missing): pip install 'pacing[web]'") from None
+    return serve(host=args.host, port=args.port)
 
 
 def main(argv: list[str] | None = None) -> int:

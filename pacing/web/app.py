@@ -1,0 +1,416 @@
+"""The web page: upload a course, set the rider, get the plan (``pacing serve``).
+
+FastAPI on uvicorn.  One page (``templates/index.html`` with
+``static/app.js``) posts a form to ``POST /api/solve`` and draws the
+answer with plotly.js, which is served from the ``plotly`` Python package
+on this machine (``/static/vendor/plotly.min.js``): nothing is fetched from
+the internet.
+
+Routes
+------
+``GET /``
+    The page.
+``POST /api/solve``
+    Multipart form: ``course_file`` (an upload) or ``track`` (a bundled
+    course), ``preset`` and the rider fields (`RIDER_FIELDS`), ``method``.
+    200: the solve as JSON (`pacing.web.jobs.run_solve`) with download
+    links.  4xx/5xx: ``{"error": "one line"}``: 400 no course, 404 unknown
+    bundled course, 413 file over the limit, 422 bad form, impossible rider,
+    unreadable or infeasible course, failed or timed-out solve; 503 every
+    solve slot taken.
+``GET /api/results/{token}/{plan.csv|segments.csv|summary.json}``
+    The files of a recent solve (the last `RESULTS_KEPT`, in memory).
+
+Uploads are copied to server-named temporary files (the client's name is
+used only for display and for a recognised extension) and removed when the
+solve has ended.
+"""
+from __future__ import annotations
+
+import asyncio
+import importlib.util
+import logging
+import os
+import re
+import secrets
+import shutil
+import tempfile
+import threading
+from collections import OrderedDict
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal
+
+from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
+from fastapi.staticfiles import StaticFiles
+from fastapi.templating import Jinja2Templates
+from pydantic import Field, create_model
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from ..errors import InputError
+from ..rider import PRESETS, Rider
+from ..solvers import METHODS
+from .jobs import PoolFull, SolvePool, run_solve
+
+log = logging.getLogger("pacing.web")
+
+HERE = Path(__file__).resolve().parent
+#: The repository's bundled courses and riders (absent in an installed wheel: then none are offered).
+TRACKS_DIR = HERE.parents[1] / "tracks"
+#: Largest course upload [bytes].
+MAX_UPLOAD_BYTES = 20 * 1024 * 1024
+#: Extensions `pacing.io.read_course` knows; anything else is saved without one (read by content).
+COURSE_SUFFIXES = (".csv", ".gpx", ".tcx", ".fit")
+#: Solves whose files stay downloadable.
+RESULTS_KEPT = 64
+METHOD_LABELS = {"constant": "Constant critical power", "heuristic": "Heuristic (the report's greedy search)",
+                 "nlp": "NLP (optimal, CasADi + IPOPT)"}
+
+
+@dataclass(frozen=True)
+class RiderField:
+    """A `pacing.rider.Rider` field on the form: label, unit and the range the page accepts."""
+
+    name: str
+    label: str
+    unit: str
+    min: float
+    max: float
+    help: str
+
+
+#: The rider fields on the page.  The same bounds become the HTML input
+#: constraints and the server's typed validation; `Rider` then checks the
+#: physics (positive values, critical power below maximum power).
+RIDER_FIELDS = (
+    RiderField("mass_kg", "Mass, rider and bike", "kg", 30, 250, "total mass m"),
+    RiderField("cp_w", "Critical power P0", "W", 50, 800, "power sustainable without fatigue"),
+    RiderField("pmax_w", "Maximum power Pm", "W", 100, 3000, "must be above the critical power"),
+    RiderField("awc_j", "Anaerobic work capacity A (W')", "J", 1000, 100000, "energy above P0 before exhaustion"),
+    RiderField("cda_m2", "Drag area c_wA", "m²", 0.1, 1.0, "0.25 on a time-trial bike, 0.4 upright"),
+    RiderField("crr", "Rolling resistance c_r", "–", 0, 0.05, "0.003 on good tyres and tarmac"),
+    RiderField("rho_kg_m3", "Air density ρ", "kg/m³", 0.5, 1.5, "1.2 at sea level, 20 °C"),
+)
+
+SolveForm = create_model(
+    "SolveForm",
+    method=(Literal[METHODS], "nlp"),
+    track=(str | None, Field(None, max_length=200)),
+    preset=(str, Field("ecmi2009", max_length=200)),
+    **{f.name: (float | None, Field(None, ge=f.min, le=f.max, allow_inf_nan=False)) for f in RIDER_FIELDS},
+)
+SolveForm.__doc__ = "The solve form: method, bundled course, rider preset and fields (None: the preset's)."
+
+
+def bundled_tracks(tracks_dir: Path | None = TRACKS_DIR) -> dict[str, Path]:
+    """Course files in `tracks_dir` by file name (CSV, GPX, TCX, FIT, optionally .gz)."""
+    if tracks_dir is None or not Path(tracks_dir).is_dir():
+        return {}
+    out = {}
+    for p in sorted(Path(tracks_dir).iterdir()):
+        suffixes = [s.lower() for s in p.suffixes]
+        if suffixes and suffixes[-1] == ".gz":
+            suffixes.pop()
+        if p.is_file() and suffixes and suffixes[-1] in COURSE_SUFFIXES:
+            out[p.name] = p
+    return out
+
+
+def rider_presets(tracks_dir: Path | None = TRACKS_DIR) -> dict[str, Rider]:
+    """`pacing.rider.PRESETS` and the rider files in ``tracks/riders``."""
+    out = dict(PRESETS)
+    folder = None if tracks_dir is None else Path(tracks_dir) / "riders"
+    if folder is not None and folder.is_dir():
+        for p in sorted(folder.glob("*.toml")):
+            try:
+                rider = Rider.from_toml(p)
+            except InputError as exc:
+                log.warning("skipping rider file: %s", exc)
+                continue
+            out.setdefault(p.stem, rider)
+    return out
+
+
+_UNSAFE = re.compile(r"[^\w.+ ()-]+")
+
+
+def display_name(filename: str | None) -> str:
+    """The client's file name, for display only: its last component, tame characters, at most 80 long."""
+    name = re.split(r"[\\/]", filename or "")[-1]
+    name = _UNSAFE.sub("_", name).strip(" .") or "upload"
+    return name if len(name) <= 80 else name[:38] + "..." + name[-39:]
+
+
+def safe_suffix(filename: str | None) -> str:
+    """A recognised course extension of the client's file name (``.gpx``, ``.fit.gz``, ...) or ``""``."""
+    suffixes = [s.lower() for s in Path(display_name(filename)).suffixes]
+    gz = bool(suffixes) and suffixes[-1] == ".gz"
+    if gz:
+        suffixes.pop()
+    if suffixes and suffixes[-1] in COURSE_SUFFIXES:
+        return suffixes[-1] + (".gz" if gz else "")
+    return ".gz" if gz else ""
+
+
+def _field_message(err: dict) -> str:
+    """One pydantic error as a line a rider understands."""
+    loc = [str(x) for x in err.get("loc", ()) if x not in ("body", "form")]
+    key = loc[-1] if loc else "form"
+    labels = {f.name: f"{f.label} [{f.unit}]" for f in RIDER_FIELDS}
+    labels.update(method="Method", track="Bundled course", preset="Rider preset", course_file="Course file")
+    return f"{labels.get(key, key)}: {err.get('msg', 'invalid')}"
+
+
+class ResultStore:
+    """The files of the last `size` solves, by an unguessable token."""
+
+    def __init__(self, size: int = RESULTS_KEPT):
+        self.size = size
+        self._items: OrderedDict[str, dict] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def put(self, files: dict) -> str:
+        token = secrets.token_urlsafe(16)
+        with self._lock:
+            self._items[token] = files
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+        return token
+
+    def get(self, token: str) -> dict | None:
+        with self._lock:
+            return self._items.get(token)
+
+
+def _error(status: int, message: str, headers: dict | None = None) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status, headers=headers)
+
+
+def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes: int = MAX_UPLOAD_BYTES,
+               tracks_dir: Path | None = TRACKS_DIR, target=run_solve) -> FastAPI:
+    """The web app.
+
+    Parameters
+    ----------
+    workers : int
+        Solves that may run at once; one more gets HTTP 503.
+    time_limit_s : float
+        Wall time [s] of one solve before it is stopped (HTTP 422).
+    max_upload_bytes : int
+        Largest course upload [bytes] (HTTP 413 beyond).
+    tracks_dir : Path or None
+        Folder of bundled courses (and ``riders/``) the page offers.
+    target : callable
+        What a solve runs (`pacing.web.jobs.run_solve`; tests swap it).
+    """
+    tracks = bundled_tracks(tracks_dir)
+    presets = rider_presets(tracks_dir)
+    store = ResultStore()
+    limit_mb = f"{max_upload_bytes / 2**20:g} MB" if max_upload_bytes >= 2**20 else f"{max_upload_bytes} bytes"
+    state: dict = {}
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        state["tmp"] = app.state.upload_dir = Path(tempfile.mkdtemp(prefix="pacing-web-"))
+        state["pool"] = pool = SolvePool(workers=workers, time_limit_s=time_limit_s, target=target)
+        app.state.pool = pool
+        await asyncio.get_running_loop().run_in_executor(None, pool.warm_up)
+        try:
+            yield
+        finally:
+            pool.close()
+            shutil.rmtree(state["tmp"], ignore_errors=True)
+
+    app = FastAPI(title="pacing", lifespan=lifespan, docs_url=None, redoc_url=None)
+    app.state.max_upload_bytes = max_upload_bytes
+    templates = Jinja2Templates(directory=str(HERE / "templates"))
+
+    # -- errors: one line of JSON, never a traceback ---------------------------
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request: Request, exc: RequestValidationError):
+        return _error(422, "; ".join(_field_message(e) for e in exc.errors()) or "invalid form")
+
+    @app.exception_handler(StarletteHTTPException)  # FastAPI's HTTPException and the router's 404/405
+    async def _http(request: Request, exc: StarletteHTTPException):
+        return _error(exc.status_code, str(exc.detail), getattr(exc, "headers", None))
+
+    @app.exception_handler(Exception)
+    async def _bug(request: Request, exc: Exception):
+        log.exception("unexpected error on %s", request.url.path)
+        return _error(500, f"internal error ({type(exc).__name__}); the server log has the details")
+
+    @app.middleware("http")
+    async def _upload_limit(request: Request, call_next):
+        """Refuse an oversized upload from its Content-Length, before reading it."""
+        if request.method == "POST" and request.url.path == "/api/solve":
+            length = request.headers.get("content-length", "")
+            if length.isdigit() and int(length) > max_upload_bytes + 64 * 1024:  # the form's own fields
+                return _error(413, f"the upload is {int(length) / 2**20:.1f} MB, more than the limit of {limit_mb}")
+        return await call_next(request)
+
+    # -- the page --------------------------------------------------------------
+    @app.get("/", response_class=HTMLResponse)
+    async def index(request: Request):
+        return templates.TemplateResponse(request, "index.html", {
+            "fields": RIDER_FIELDS,
+            "presets": {k: r.to_dict() for k, r in presets.items()},
+            "tracks": list(tracks),
+            "default_track": "ecmi2009-proxy.csv" if "ecmi2009-proxy.csv" in tracks else next(iter(tracks), None),
+            "methods": METHOD_LABELS,
+            "limit_mb": limit_mb,
+            "limit_bytes": max_upload_bytes,
+            "accept": ",".join(COURSE_SUFFIXES + (".gz",)),
+            "time_limit_s": f"{time_limit_s:g}",
+        })
+
+    @app.get("/static/vendor/plotly.min.js")
+    async def plotly_js():
+        path = _plotly_js()
+        if path is None:
+            return Response("/* plotly is not installed: pip install 'pacing[web]' */",
+                            media_type="text/javascript", status_code=404)
+        return FileResponse(path, media_type="text/javascript", headers={"Cache-Control": "max-age=86400"})
+
+    # after the plotly route, which lives outside the folder
+    app.mount("/static", StaticFiles(directory=str(HERE / "static")), name="static")
+
+    # -- the solve -------------------------------------------------------------
+    @app.post("/api/solve")
+    async def api_solve(form: Annotated[SolveForm, Form()],
+                        course_file: Annotated[UploadFile | None, File()] = None):
+        upload = course_file if course_file is not None and course_file.filename else None
+        if upload is not None and form.track:
+            raise HTTPException(400, "give either a course file or a bundled course, not both")
+        rider = _rider(form, presets)
+        if upload is None:
+            if not form.track:
+                raise HTTPException(400, "no course: upload a course file or pick a bundled one")
+            if form.track not in tracks:
+                raise HTTPException(404, f"no bundled course {form.track!r}; expected one of {', '.join(tracks)}")
+            path, shown, owned = tracks[form.track], form.track, False
+        else:
+            shown = display_name(upload.filename)
+            path, owned = await _save_upload(upload, state["tmp"], max_upload_bytes, shown, limit_mb), True
+
+        def cleanup():
+            if owned:
+                path.unlink(missing_ok=True)
+
+        job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "method": form.method}
+        try:
+            future = state["pool"].submit(job, cleanup=cleanup)
+        except PoolFull as exc:
+            cleanup()
+            raise HTTPException(503, str(exc), headers={"Retry-After": "30"}) from None
+        # shielded: a client that goes away must not cancel the future, whose thread frees the slot
+        kind, value = await asyncio.shield(asyncio.wrap_future(future))
+        if kind != "ok":
+            message = str(value).replace(str(path), shown).replace(path.name, shown)
+            if kind == "error":
+                log.error("solve of %s failed unexpectedly: %s", shown, message)
+                return _error(500, f"internal error in the solver ({message}); the server log has the details")
+            prefix = {"input": "", "solve": "solve failed: ", "timeout": ""}[kind]
+            return _error(422, prefix + message)
+        files = value.pop("files")
+        token = store.put(files)
+        value["downloads"] = {name: f"/api/results/{token}/{name}" for name in ("plan.csv", "segments.csv", "summary.json")}
+        value["rider"] = rider.to_dict()
+        return JSONResponse(value)
+
+    @app.get("/api/results/{token}/{name}")
+    async def download(token: str, name: Literal["plan.csv", "segments.csv", "summary.json"]):
+        files = store.get(token)
+        if files is None or name not in files:
+            raise HTTPException(404, "no such result: it may be older than the last "
+                                     f"{RESULTS_KEPT} solves; solve again")
+        media = "application/json" if name.endswith(".json") else "text/csv"
+        return Response(files[name], media_type=f"{media}; charset=utf-8",
+                        headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+    return app
+
+
+def _rider(form, presets: dict[str, Rider]) -> Rider:
+    """The rider of the form: the preset with the fields given changed (`Rider` validates)."""
+    if form.preset not in presets:
+        raise HTTPException(422, f"Rider preset: unknown preset {form.preset!r}; expected one of "
+                                 f"{', '.join(sorted(presets))}")
+    base = presets[form.preset]
+    changes = {f.name: getattr(form, f.name) for f in RIDER_FIELDS
+               if getattr(form, f.name) is not None and getattr(form, f.name) != getattr(base, f.name)}
+    try:
+        return base.replace(**changes, name=f"{base.name} (edited)" if changes else base.name)
+    except InputError as exc:
+        raise HTTPException(422, f"impossible rider: {exc}") from None
+
+
+async def _save_upload(upload: UploadFile, folder: Path, limit: int, shown: str, limit_mb: str) -> Path:
+    """Copy an upload to a new server-named file in `folder`, within `limit` bytes."""
+    fd, name = tempfile.mkstemp(prefix="upload-", suffix=safe_suffix(upload.filename), dir=folder)
+    path = Path(name)
+    size = 0
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            while chunk := await upload.read(1 << 20):
+                size += len(chunk)
+                if size > limit:
+                    raise HTTPException(413, f"{shown}: the file is more than the limit of {limit_mb}")
+                fh.write(chunk)
+    except BaseException:
+        path.unlink(missing_ok=True)
+        raise
+    finally:
+        await upload.close()
+    return path
+
+
+def _plotly_js() -> Path | None:
+    """plotly.js as shipped inside the installed ``plotly`` Python package."""
+    spec = importlib.util.find_spec("plotly")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    for folder in spec.submodule_search_locations:
+        path = Path(folder) / "package_data" / "plotly.min.js"
+        if path.is_file():
+            return path
+    return None
+
+
+def serve(host: str = "127.0.0.1", port: int = 8000, **app_options) -> int:
+    """Serve the page until interrupted (``pacing serve``).
+
+    The socket is bound here, so a port in use is one clear line
+    (`InputError`), and ``--port 0`` picks a free port; the address is
+    printed on stdout once it is listening.
+    """
+    import socket
+
+    import uvicorn
+
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+        sock.listen(128)
+    except OSError as exc:
+        sock.close()
+        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None
+    sock.set_inheritable(True)
+    bound = sock.getsockname()[1]
+    shown = f"[{host}]" if family == socket.AF_INET6 else host
+    print(f"pacing: serving on http://{shown}:{bound}/ (Ctrl-C stops)", flush=True)
+    config = uvicorn.Config(create_app(**app_options), log_level="info", access_log=False)
+    server = uvicorn.Server(config)
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
+    return 0
+
+
+__all__ = ["create_app", "serve", "RIDER_FIELDS", "MAX_UPLOAD_BYTES", "bundled_tracks", "display_name",
+           "safe_suffix"]

@@ -1,0 +1,289 @@
+"""Solves for the web page: the CLI's code in a child process, a bounded pool, a time limit.
+
+`run_solve` is what one request asks for: read the course file, build the
+rider, solve with the method, and turn the `Result` into plain data for the
+page.  It goes through the same functions as ``pacing solve`` (the CLI's
+parser defaults, `pacing.cli.load_course`, `pacing.cli.solver_options`,
+`pacing.solvers.solve`, `pacing.output.write_result`), so the page and the
+command line give the same plan for the same file.
+
+`SolvePool` runs each solve in its own child process, at most `workers` at
+a time.  A request that finds every slot taken is refused at once
+(`PoolFull`, HTTP 503) rather than queued; a solve that runs past the time
+limit is killed, which a thread could not be.  Children come from a
+``forkserver`` that has already imported CasADi, pandas and the solvers, so
+a solve starts in milliseconds, and none is forked from the server's own
+threads.
+"""
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import shutil
+import sys
+import tempfile
+import threading
+import time
+import traceback
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+#: Modules the forkserver imports once, so that every child starts warm (scipy.signal, CasADi and
+#: pandas alone take over a second to import).
+PRELOAD = ["pacing.web.jobs", "pacing.cli", "pacing.io", "pacing.cleaning", "pacing.gps", "pacing.output",
+           "pacing.plan", "pacing.solvers.constant", "pacing.solvers.heuristic", "pacing.solvers.nlp"]
+
+
+class PoolFull(Exception):
+    """Every solve slot is taken; the request is refused, not queued."""
+
+
+# -- the work, in the child --------------------------------------------------
+
+def _plain(obj):
+    """JSON-safe plain data: numpy scalars and arrays unwrapped, NaN and inf as None."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _plain(obj.item())
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, (str, int, bool)) or obj is None:
+        return obj
+    return str(obj)
+
+
+def _rounded(a, digits: int) -> list:
+    return [round(float(x), digits) for x in np.asarray(a, dtype=float)]
+
+
+def run_solve(job: dict) -> dict:
+    """Solve one course for the page (runs in a child process).
+
+    Parameters
+    ----------
+    job : dict
+        ``path`` (the server's copy of the course file), ``display_name``
+        (what the user calls it), ``rider`` (`pacing.rider.Rider` fields)
+        and ``method`` (``"constant"``, ``"heuristic"`` or ``"nlp"``).
+
+    Returns
+    -------
+    dict
+        Plain JSON data: ``summary`` (the CLI's ``--json`` object),
+        ``baseline`` (constant critical power), ``gain_s``, ``gain_pct``,
+        ``profile`` (per-segment arrays), ``plan`` (per-km rows) and the
+        texts of ``plan.csv``, ``segments.csv`` and ``summary.json``.
+
+    Raises
+    ------
+    InputError, SolveError
+        As the CLI would: a bad file, an impossible rider, a failed solve.
+    """
+    from ..cli import get_parser, load_course, solver_options
+    from ..errors import SolveError
+    from ..output import write_result
+    from ..plan import power_plan, write_plan
+    from ..rider import Rider
+    from ..solvers import solve
+
+    method = job["method"]
+    # The CLI's own defaults for `pacing solve FILE --method METHOD`.
+    args = get_parser().parse_args(["solve", str(job["path"]), "--method", method, "--quiet"])
+    rider = Rider(**job["rider"])
+    course = load_course(args)
+    result = solve(course, rider, method, **solver_options(args, method))
+    if not result.success:
+        raise SolveError(f"{method} on {job['display_name']}: {result.message} (status {result.status})")
+    if method == "constant":
+        baseline = result
+    else:
+        baseline = solve(course, rider, "constant", **solver_options(args, "constant"))
+
+    summary = result.summary()
+    summary["course"] = job["display_name"]
+    base = baseline.total_time_s
+    plan = power_plan(result, by="km")
+    out_dir = tempfile.mkdtemp(prefix="pacing-web-out-")
+    try:
+        # the files of `pacing solve FILE --out DIR`, written by the same functions
+        written = write_result(result, out_dir) + [write_plan(plan, Path(out_dir) / "plan.csv")]
+        files = {p.name: p.read_text(encoding="utf-8") for p in written}
+    finally:
+        shutil.rmtree(out_dir, ignore_errors=True)
+    # summary.json names the server's temporary copy; the user knows the file by its own name
+    files["summary.json"] = json.dumps(_plain(summary), indent=2) + "\n"
+    c = course
+    return _plain({
+        "summary": summary,
+        "baseline": {"method": "constant", "time_s": base, "time_hms": baseline.summary()["time_hms"],
+                     "power_w": float(baseline.power_w[0])},
+        "gain_s": base - result.total_time_s,
+        "gain_pct": 100.0 * (base - result.total_time_s) / base,
+        "course": {"name": job["display_name"], "length_m": c.length_m, "ascent_m": c.ascent_m,
+                   "segments": c.n_segments, "cleaned": "cleaning" in c.meta},
+        "profile": {
+            "distance_km": _rounded(c.cumulative_m / 1000.0, 5),
+            "elevation_m": _rounded(c.z_m, 2),
+            "grade_pct": _rounded(100.0 * c.slope, 2),
+            "power_w": _rounded(result.power_w, 1),
+            "speed_kmh": _rounded(3.6 * result.speed_ms, 2),
+            "exertion": _rounded(result.exertion, 4),
+        },
+        "plan_columns": list(plan.columns),
+        "plan": plan.to_dict(orient="records"),
+        "files": files,
+    })
+
+
+def _child(target: Callable[[dict], dict], job: dict, conn) -> None:
+    """Body of a child process: run `target`, send back ``(kind, value)``."""
+    from ..errors import InputError, PacingError, SolveError
+
+    try:
+        outcome = ("ok", target(job))
+    except SolveError as exc:
+        outcome = ("solve", str(exc))
+    except (InputError, PacingError) as exc:
+        outcome = ("input", str(exc))
+    except Exception as exc:  # a bug: the log gets the traceback, the page a line
+        traceback.print_exc(file=sys.stderr)
+        outcome = ("error", f"{type(exc).__name__}: {exc}")
+    try:
+        conn.send(outcome)
+    finally:
+        conn.close()
+
+
+def _noop(job: dict) -> dict:
+    return {}
+
+
+# -- the pool, in the server ---------------------------------------------------
+
+class SolvePool:
+    """At most `workers` solves at a time, each in a child process killed after `time_limit_s`.
+
+    Parameters
+    ----------
+    workers : int
+        Solves that may run at once; one more is refused (`PoolFull`).
+    time_limit_s : float
+        Wall time [s] a solve may take before its process is killed.
+    target : callable
+        The function a child runs on the job (module level, picklable);
+        `run_solve` unless a test wants something slower.
+    """
+
+    def __init__(self, workers: int = 2, time_limit_s: float = 60.0, target: Callable[[dict], dict] = run_solve):
+        if workers < 1:
+            raise ValueError(f"workers must be at least 1, got {workers!r}")
+        if not time_limit_s > 0:
+            raise ValueError(f"time_limit_s must be positive, got {time_limit_s!r}")
+        self.workers = int(workers)
+        self.time_limit_s = float(time_limit_s)
+        self.target = target
+        self._slots = threading.BoundedSemaphore(self.workers)
+        self._lock = threading.Lock()
+        self._running: set = set()
+        self._busy = 0
+        self._closed = False
+        self._ctx = multiprocessing.get_context("forkserver")
+        self._ctx.set_forkserver_preload(PRELOAD)
+        self._threads = ThreadPoolExecutor(max_workers=self.workers, thread_name_prefix="pacing-solve")
+
+    @property
+    def busy(self) -> int:
+        """Slots taken now."""
+        return self._busy
+
+    def warm_up(self) -> None:
+        """Start the forkserver (it imports the solvers once) before the first request."""
+        self._run(_noop, {}, 60.0)
+
+    def submit(self, job: dict, cleanup: Callable[[], None] | None = None) -> Future:
+        """Start a solve; a future of ``(kind, value)``.
+
+        ``kind`` is ``"ok"`` (value: `run_solve`'s dict), ``"input"``,
+        ``"solve"``, ``"timeout"`` or ``"error"`` (value: a message).
+        `cleanup` runs when the child has ended, whatever happened to the
+        request meanwhile.
+
+        Raises
+        ------
+        PoolFull
+            Every slot is taken (or the pool is closed).
+        """
+        if self._closed or not self._slots.acquire(blocking=False):
+            raise PoolFull(f"the server is busy: all {self.workers} solve slot(s) are taken; try again in a minute")
+        with self._lock:
+            self._busy += 1
+        try:
+            return self._threads.submit(self._run_and_release, job, cleanup)
+        except BaseException:
+            self._release()
+            raise
+
+    def _release(self) -> None:
+        with self._lock:
+            self._busy -= 1
+        self._slots.release()
+
+    def _run_and_release(self, job, cleanup):
+        try:
+            return self._run(self.target, job, self.time_limit_s)
+        finally:
+            try:
+                if cleanup is not None:
+                    cleanup()
+            finally:
+                self._release()
+
+    def _run(self, target, job, limit_s):
+        recv, send = self._ctx.Pipe(duplex=False)
+        proc = self._ctx.Process(target=_child, args=(target, job, send), daemon=True, name="pacing-solve")
+        try:
+            proc.start()
+        finally:
+            send.close()
+        with self._lock:
+            self._running.add(proc)
+        answered = False
+        try:
+            t0 = time.monotonic()
+            if recv.poll(limit_s):  # a message, or the child died (EOF)
+                answered = True
+                try:
+                    return recv.recv()
+                except EOFError:
+                    proc.join(5.0)
+                    return "error", f"the solver process ended without an answer (exit code {proc.exitcode})"
+            return "timeout", (f"the solve took longer than the limit of {limit_s:g} s and was stopped "
+                               f"after {time.monotonic() - t0:.0f} s")
+        finally:
+            if answered:  # the child only has to exit
+                proc.join(5.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+            recv.close()
+            with self._lock:
+                self._running.discard(proc)
+
+    def close(self) -> None:
+        """Refuse new solves and kill the running ones."""
+        self._closed = True
+        with self._lock:
+            running = list(self._running)
+        for proc in running:
+            if proc.is_alive():
+                proc.kill()
+        self._threads.shutdown(wait=True)
