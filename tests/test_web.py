@@ -1,0 +1,281 @@
+"""The web app through FastAPI's test client: the page, solves, bad input, the 503 path.
+
+The reference for every solve is the command line on the same file
+(`pacing.cli.main`), which the page must agree with to the last digit: the
+two share the solver code, so any difference is a bug in the page.
+"""
+from __future__ import annotations
+
+import json
+import re
+import socket
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("fastapi", reason="the web extra (pip install 'pacing[web]') is not installed")
+pytest.importorskip("multipart", reason="python-multipart (the web extra) is not installed")
+with warnings.catch_warnings():
+    # starlette wants the httpx2 fork for its test client; httpx works the same here
+    warnings.filterwarnings("ignore", message="Using `httpx` with `starlette.testclient` is deprecated")
+    from fastapi.testclient import TestClient
+
+from pacing.cli import main  # noqa: E402
+from pacing.errors import SolveError  # noqa: E402
+from pacing.web.app import create_app, display_name, safe_suffix  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PROXY = ROOT / "tracks" / "ecmi2009-proxy.csv"
+
+
+def gpx_hill(n: int = 121, step_deg: float = 4.5e-4) -> str:
+    """A GPX 1.1 track about 50 m a point going north, over a 60 m hill and down again."""
+    pts = []
+    for i in range(n):
+        lat = 46.0 + i * step_deg
+        ele = 300.0 + 60.0 * np.sin(np.pi * i / (n - 1)) ** 2
+        pts.append(f'<trkpt lat="{lat:.7f}" lon="14.0000000"><ele>{ele:.2f}</ele></trkpt>')
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            '<gpx version="1.1" creator="pacing tests" xmlns="http://www.topografix.com/GPX/1/1">'
+            f'<trk><name>hill</name><trkseg>{"".join(pts)}</trkseg></trk></gpx>\n')
+
+
+def cli_json(capsys, *argv) -> dict:
+    code = main(list(argv) + ["--json", "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    return json.loads(out)
+
+
+@pytest.fixture(scope="module")
+def client():
+    with TestClient(create_app(workers=2, time_limit_s=60)) as c:
+        yield c
+
+
+# -- the page ------------------------------------------------------------------
+
+def test_page_has_form_with_constraints_and_local_plotly(client):
+    r = client.get("/")
+    assert r.status_code == 200
+    html = r.text
+    # the HTML input constraints the browser checks
+    assert re.search(r'<input type="number" id="mass_kg" name="mass_kg" min="30" max="250" step="any" required>', html)
+    assert 'id="cp_w"' in html and 'id="pmax_w"' in html and 'id="awc_j"' in html
+    assert 'accept=".csv,.gpx,.tcx,.fit,.gz"' in html
+    assert "at most 20 MB" in html
+    assert 'value="ecmi2009-proxy.csv"' in html
+    for m in ("constant", "heuristic", "nlp"):
+        assert f'name="method" value="{m}"' in html
+    # nothing from the internet: every script and stylesheet is served here
+    for src in re.findall(r'(?:src|href)="([^"]+)"', html):
+        assert src.startswith("/"), src
+    js = client.get("/static/app.js").text
+    assert "http://" not in js and "https://" not in js
+    plotly = client.get("/static/vendor/plotly.min.js")
+    assert plotly.status_code == 200 and plotly.headers["content-type"].startswith("text/javascript")
+    assert b"plotly.js" in plotly.content[:300] and len(plotly.content) > 1_000_000
+
+
+# -- solves agree with the CLI -------------------------------------------------------
+
+def test_bundled_course_nlp_equals_cli(client, capsys, tmp_path):
+    r = client.post("/api/solve", data={"track": "ecmi2009-proxy.csv", "method": "nlp", "preset": "ecmi2009"})
+    assert r.status_code == 200, r.text
+    data = r.json()
+    ref = cli_json(capsys, "solve", str(PROXY), "--method", "nlp", "--out", str(tmp_path))
+    assert data["summary"]["time_s"] == ref["time_s"]
+    assert data["summary"]["final_exertion"] == ref["final_exertion"]
+    constant = cli_json(capsys, "solve", str(PROXY), "--method", "constant")
+    assert data["baseline"]["time_s"] == constant["time_s"]
+    assert data["gain_s"] == pytest.approx(constant["time_s"] - ref["time_s"], rel=1e-12)
+    assert data["gain_s"] > 100  # the proxy gains about 3 %
+    # the downloads are the CLI's --out files
+    for name in ("segments.csv", "plan.csv"):
+        got = client.get(data["downloads"][name])
+        assert got.status_code == 200
+        assert got.headers["content-disposition"] == f'attachment; filename="{name}"'
+        assert got.text == (tmp_path / name).read_text(encoding="utf-8"), name
+    summary = client.get(data["downloads"]["summary.json"]).json()
+    assert summary["time_s"] == ref["time_s"] and summary["course"] == "ecmi2009-proxy.csv"
+    # the per-km plan covers the course
+    plan = data["plan"]
+    assert plan[0]["start_km"] == 0 and len(plan) == int(np.ceil(ref["distance_m"] / 1000))
+    assert sum(row["distance_m"] for row in plan) == pytest.approx(ref["distance_m"], rel=1e-9)
+    prof = data["profile"]
+    assert len(prof["power_w"]) == ref["segments"] == len(prof["distance_km"]) - 1
+
+
+def test_uploaded_gpx_equals_cli_and_is_removed(client, capsys, tmp_path):
+    path = tmp_path / "hill.gpx"
+    path.write_text(gpx_hill(), encoding="utf-8")
+    for method in ("constant", "heuristic", "nlp"):
+        r = client.post("/api/solve", data={"method": method},
+                        files={"course_file": ("My Hill.gpx", path.read_bytes(), "application/gpx+xml")})
+        assert r.status_code == 200, r.text
+        data = r.json()
+        ref = cli_json(capsys, "solve", str(path), "--method", method)
+        assert data["summary"]["time_s"] == ref["time_s"], method
+        assert data["summary"]["course"] == "My Hill.gpx"
+        assert data["course"]["cleaned"] is True
+    assert data["gain_s"] > 0
+    uploads = [p for p in Path(client.app.state.upload_dir).iterdir()]
+    assert uploads == [], "uploads are removed once solved"
+
+
+def test_rider_fields_change_the_solve(client, capsys, tmp_path):
+    fields = {"mass_kg": "75", "cp_w": "250", "pmax_w": "900", "awc_j": "18000", "cda_m2": "0.32",
+              "crr": "0.004", "rho_kg_m3": "1.2"}
+    r = client.post("/api/solve", data={"track": "ecmi2009-proxy.csv", "method": "nlp", **fields})
+    assert r.status_code == 200, r.text
+    toml = tmp_path / "r.toml"
+    toml.write_text("\n".join(f"{k} = {v}" for k, v in fields.items()) + "\n", encoding="utf-8")
+    ref = cli_json(capsys, "solve", str(PROXY), "--method", "nlp", "--rider", str(toml))
+    assert r.json()["summary"]["time_s"] == ref["time_s"]
+    assert r.json()["rider"]["cp_w"] == 250
+
+
+# -- bad input: a 4xx and one line, never a traceback ------------------------------------
+
+def assert_clean_error(r, status: int, *words: str) -> str:
+    assert r.status_code == status, r.text
+    message = r.json()["error"]
+    assert "Traceback" not in message and "\n" not in message
+    assert "/tmp" not in message and "upload-" not in message, "the server's own file names stay hidden"
+    for w in words:
+        assert w in message, (w, message)
+    return message
+
+
+@pytest.mark.parametrize("name, content, words", [
+    ("broken.gpx", b"<gpx><trk><trkseg><trkpt lat=", ("broken.gpx", "GPX")),
+    ("no-points.gpx", b'<?xml version="1.0"?><gpx version="1.1"></gpx>', ("no-points.gpx",)),
+    ("garbage.fit", bytes(range(256)) * 4, ("garbage.fit",)),
+    ("empty.csv", b"", ("empty.csv", "empty")),
+    ("header.csv", b"a,b,c\n1,2,3\n", ("header.csv", "row 1")),
+    ("nan.csv", b"x_m,y_m,z_m\n0,0,0\n10,0,nan\n", ("nan.csv", "row 3")),
+    ("wall.csv", b"x_m,y_m,z_m\n0,0,0\n0,0,50\n", ("wall.csv", "vertical")),  # an infeasible course
+    ("bomb.csv.gz", b"\x1f\x8b\x08\x00garbage", ("bomb.csv.gz", "gzip")),
+])
+def test_malformed_upload_is_422_naming_the_file(client, name, content, words):
+    r = client.post("/api/solve", data={"method": "nlp"}, files={"course_file": (name, content)})
+    assert_clean_error(r, 422, *words)
+
+
+def test_oversized_upload_is_413_with_the_limit():
+    with TestClient(create_app(workers=1, max_upload_bytes=4096)) as c:
+        # over the limit but within the form's slack: caught while copying
+        r = c.post("/api/solve", data={"method": "nlp"}, files={"course_file": ("big.gpx", b"x" * 5000)})
+        assert_clean_error(r, 413, "big.gpx", "limit of 4096 bytes")
+        # far over: refused from Content-Length before the body is read
+        r = c.post("/api/solve", data={"method": "nlp"}, files={"course_file": ("huge.gpx", b"x" * 200_000)})
+        assert_clean_error(r, 413, "limit of")
+        assert list(Path(c.app.state.upload_dir).iterdir()) == []
+
+
+@pytest.mark.parametrize("fields, status, words", [
+    ({"cp_w": "500", "pmax_w": "450"}, 422, ("impossible rider", "below maximum power")),
+    ({"mass_kg": "5"}, 422, ("Mass, rider and bike [kg]", "greater than or equal to 30")),
+    ({"awc_j": "lots"}, 422, ("Anaerobic work capacity",)),
+    ({"cda_m2": "inf"}, 422, ("Drag area",)),
+    ({"preset": "pogacar"}, 422, ("unknown preset 'pogacar'", "ecmi2009")),
+    ({"method": "fastest"}, 422, ("Method",)),
+    ({"track": "../../etc/passwd"}, 404, ("no bundled course",)),
+    ({"track": ""}, 400, ("no course",)),
+])
+def test_bad_rider_or_form_is_4xx(client, fields, status, words):
+    data = {"track": "ecmi2009-proxy.csv", "method": "nlp", **fields}
+    assert_clean_error(client.post("/api/solve", data=data), status, *words)
+
+
+def test_file_and_bundled_course_together_is_400(client):
+    r = client.post("/api/solve", data={"track": "ecmi2009-proxy.csv"},
+                    files={"course_file": ("hill.gpx", gpx_hill().encode())})
+    assert_clean_error(r, 400, "not both")
+
+
+def test_unknown_result_is_404(client):
+    assert_clean_error(client.get("/api/results/nosuchtoken/plan.csv"), 404, "solve again")
+    assert client.get("/api/results/x/../../etc/passwd").status_code == 404
+    assert_clean_error(client.get("/no/such/page"), 404, "Not Found")
+    assert_clean_error(client.get("/api/solve"), 405, "Method Not Allowed")
+
+
+@pytest.mark.parametrize("filename, shown, suffix", [
+    ("../../etc/passwd", "passwd", ""),
+    ("C:\\Users\\me\\ride.GPX", "ride.GPX", ".gpx"),
+    ("stage.tcx.gz", "stage.tcx.gz", ".tcx.gz"),
+    ("evil.sh", "evil.sh", ""),
+    ("x.fit;rm -rf", "x.fit_rm -rf", ""),
+    ("", "upload", ""),
+    ("...", "upload", ""),
+])
+def test_client_file_names_are_only_displayed(filename, shown, suffix):
+    assert display_name(filename) == shown
+    assert safe_suffix(filename) == suffix
+
+
+# -- the pool: 503 when full, a time limit, failures ---------------------------------
+
+def _sleepy(job):
+    time.sleep(30)
+    return {}
+
+
+def _fails(job):
+    raise SolveError("nlp on the course: Infeasible_Problem_Detected (status 2)")
+
+
+def _bug(job):
+    raise ZeroDivisionError("division by zero")
+
+
+def test_full_pool_is_503_and_slow_solve_is_stopped():
+    with TestClient(create_app(workers=1, time_limit_s=2.0, target=_sleepy)) as c:
+        pool = c.app.state.pool
+        first = {}
+        t = threading.Thread(target=lambda: first.setdefault("r", c.post("/api/solve", data={"track": "ecmi2009-proxy.csv"})))
+        t0 = time.monotonic()
+        t.start()
+        while pool.busy == 0 and time.monotonic() - t0 < 10:
+            time.sleep(0.02)
+        assert pool.busy == 1
+        r = c.post("/api/solve", data={"track": "ecmi2009-proxy.csv"})
+        assert_clean_error(r, 503, "busy", "1 solve slot")
+        assert r.headers["retry-after"] == "30"
+        t.join(20)
+        assert not t.is_alive()
+        assert_clean_error(first["r"], 422, "longer than the limit of 2 s")
+        assert pool.busy == 0 and not pool._running, "the slow child was killed and its slot freed"
+
+
+def test_failed_solve_is_422_and_a_bug_is_500_without_traceback():
+    with TestClient(create_app(workers=1, target=_fails)) as c:
+        r = c.post("/api/solve", data={"track": "ecmi2009-proxy.csv"})
+        assert_clean_error(r, 422, "solve failed", "Infeasible_Problem_Detected")
+    with TestClient(create_app(workers=1, target=_bug)) as c:
+        r = c.post("/api/solve", data={"track": "ecmi2009-proxy.csv"})
+        assert_clean_error(r, 500, "internal error", "ZeroDivisionError")
+
+
+# -- the command ---------------------------------------------------------------------
+
+def test_serve_parser_defaults_to_loopback():
+    from pacing.cli import get_parser
+
+    args = get_parser().parse_args(["serve"])
+    assert (args.host, args.port) == ("127.0.0.1", 8000)
+
+
+def test_serve_on_a_taken_port_is_one_line_exit_2(capsys):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        port = s.getsockname()[1]
+        assert main(["serve", "--port", str(port)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"pacing: error: cannot listen on 127.0.0.1:{port}") and err.count("\n") == 1
