@@ -95,11 +95,15 @@ def _plan_args(p: argparse.ArgumentParser, default: str | None = None) -> None:
     """--plan and --svg (the power plan table and the figures of pacing.plan and pacing.plots)."""
     from .plan import PLAN_BY
 
-    shown = "" if default is None else f" (default {default})"
-    p.add_argument("--plan", choices=PLAN_BY, default=default,
-                   help="print the power plan per km or per climb/descent section" + shown
-                   + "; with --out, plan.csv is cut the same way (default km)")
-    p.add_argument("--svg", action="store_true", help="with --out, write every figure as SVG too")
+    if default is None:
+        plan_help = ("print the power plan per km or per climb/descent section; "
+                     "with --out, plan.csv is cut the same way (default km)")
+        svg_help = "with --out, write every figure as SVG too"
+    else:
+        plan_help = f"the power plan per km or per climb/descent section, printed and in plan.csv (default {default})"
+        svg_help = "write every figure as SVG too"
+    p.add_argument("--plan", choices=PLAN_BY, default=default, help=plan_help)
+    p.add_argument("--svg", action="store_true", help=svg_help)
 
 
 def get_parser() -> argparse.ArgumentParser:
