@@ -149,6 +149,21 @@ def get_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0 picks a free one)")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.set_defaults(func=cmd_serve)
+
+    p = sub.add_parser("calibrate", help="fit CdA and Crr to a recorded ride with power (virtual elevation)")
+    p.add_argument("ride", help="GPX, TCX or FIT ride with time stamps and power, optionally .gz")
+    p.add_argument("--mass", type=float, required=True, metavar="KG", help="total mass of rider and bicycle [kg]")
+    p.add_argument("--fit-mass", action="store_true",
+                   help="fit the mass too (what is fitted is mass / power-meter scale; --mass is the start)")
+    p.add_argument("--window", type=float, default=1000.0, metavar="METRES",
+                   help="windows with their own elevation offset [m] (default 1000)")
+    p.add_argument("--efficiency", type=float, default=0.977, help="drivetrain efficiency (default 0.977; 1 for a hub meter)")
+    p.add_argument("--temperature", type=float, default=15.0, metavar="CELSIUS",
+                   help="air temperature for the air density at the recorded elevation (default 15)")
+    p.add_argument("--rho", type=float, metavar="KG_M3", help="a constant air density instead [kg/m^3]")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.set_defaults(func=cmd_calibrate)
     return parser
 
 
@@ -423,6 +438,20 @@ def cmd_serve(args) -> int:
     except ImportError as exc:
         raise InputError(f"pacing serve needs the web extra ({exc.name} is missing): pip install 'pacing[web]'") from None
     return serve(host=args.host, port=args.port)
+
+
+def cmd_calibrate(args) -> int:
+    from .calibrate import fit_cda_crr
+    from .ride import read_ride
+
+    ride = read_ride(args.ride)
+    fit = fit_cda_crr(ride, args.mass, fit_mass=args.fit_mass, window_m=args.window, efficiency=args.efficiency,
+                      temperature_c=args.temperature, rho_kg_m3=args.rho)
+    if args.json:
+        print(json.dumps({"ride": ride.attrs["name"], **fit.summary()}))
+    else:
+        print(fit.to_text(ride.attrs["name"]))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
