@@ -1,0 +1,503 @@
+"""Batch manifests: a TOML file that lists cases, or products of courses x riders x methods x options.
+
+A manifest (paths are relative to the manifest's folder)::
+
+    [batch]
+    name = "squad"              # optional label
+    chunk_size = 10             # optional: cases per worker task (default 10)
+
+    [[product]]                 # every combination of the lists below
+    courses = ["../tracks/ecmi2009-proxy.csv", {path = "hilly.gpx", segment_length_m = 200}]
+    riders = ["ecmi2009", "riders/anna.toml", {preset = "ecmi2009", cp_w = 400, name = "ben"}]
+    methods = ["constant", "nlp"]
+
+    [product.sweep]             # applied to every rider of the product
+    cp_w = {start = 300, stop = 450, step = 10}   # stop included: 16 values
+    mass_kg = [70, 75, 80]                        # or a list, or one number, or {start, stop, num}
+
+    [product.options]           # solver options per method; a list of tables multiplies the cases
+    nlp = {tol = 1e-8}
+
+    [[case]]                    # one case, listed explicitly
+    course = "../tracks/ecmi2009-proxy.csv"
+    rider = {preset = "ecmi2009", mass_kg = 72}
+    method = "heuristic"
+    options = {loops = 20, rng = 2009}
+
+Two kinds of error.  A manifest whose *shape* is wrong (TOML syntax, an
+unknown key, a sweep without a step, an unknown method or option, a value
+of the wrong type) raises `InputError` with one line naming the manifest
+and the table: nothing runs.  A case that cannot be solved although the
+manifest is well formed (a course file that is missing or malformed, a
+rider file that is missing, a rider whose critical power is above its
+maximum power) becomes an error row of the results table and the batch
+goes on.
+
+Every case gets a stable id, the first 12 hex digits of the SHA-256 of
+its inputs: the course (path as written, the file's SHA-256 and the
+reading options), the rider's resolved parameters, the method and the
+options.  A rerun of the same manifest computes the same ids and so
+recognises the cases that are already finished; editing a course file or
+a rider changes the ids of the affected cases only.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+from ..errors import InputError
+from ..rider import PRESETS, Rider
+
+#: Numeric rider fields a manifest may set or sweep.
+RIDER_FIELDS = tuple(f.name for f in fields(Rider) if f.name != "name")
+#: Options of `pacing.io.read_course` a course table may give.
+COURSE_OPTIONS = ("segment_length_m", "smooth_m", "deadband_m", "max_grade")
+#: Solver options per method and their kind ("number", "int", "bool", "table" or a tuple of choices).
+METHOD_OPTIONS = {
+    "constant": {"power_w": "number", "best": "bool"},
+    "heuristic": {"loops": "int", "rng": "int", "delta_p_w": "number", "p_down_w": "number", "p_init_w": "number"},
+    "nlp": {"tol": "number", "p_min_w": "number", "p_max_w": "number",
+            "warm_start": ("neighbour", "constant", "heuristic"), "sensitivities": "bool",
+            "ipopt_options": "table", "heuristic_options": "table"},
+}
+METHODS = tuple(METHOD_OPTIONS)
+#: The heuristic is random: a batch fixes the seed so that reruns agree (the CLI's default too).
+DEFAULT_SEED = 2009
+DEFAULT_CHUNK_SIZE = 10
+#: A guard against a sweep with a typo (step 0.001 instead of 10).
+MAX_CASES = 100_000
+ID_LENGTH = 12
+
+
+@dataclass(frozen=True)
+class CourseSpec:
+    """A course as the manifest names it: the path as written, resolved, and read options."""
+
+    label: str
+    path: Path
+    options: tuple = ()
+
+    def read(self):
+        from ..io import read_course
+
+        return read_course(self.path, **dict(self.options))
+
+
+@dataclass
+class Case:
+    """One case of a batch: course, rider, method and options.
+
+    `rider` holds the rider's fields (None when the rider could not be
+    resolved); `error` says why the case cannot run (None if it can).
+    """
+
+    id: str
+    source: str
+    course: CourseSpec
+    rider_label: str
+    rider: dict | None
+    method: str
+    options: dict
+    error: str | None = None
+    order: int = 0
+
+    def group_key(self) -> tuple:
+        """Cases with the same key share a built NLP and may warm-start from each other."""
+        return (self.course, self.method, canonical(self.options))
+
+
+@dataclass
+class Manifest:
+    path: Path
+    name: str
+    chunk_size: int
+    cases: list[Case]
+    courses: dict = field(default_factory=dict)  # CourseSpec -> Course or the error message (str)
+
+
+def canonical(obj) -> str:
+    """Compact JSON with sorted keys: the form every hash and the options column use."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"))
+
+
+# ---------------------------------------------------------------------------
+# reading
+# ---------------------------------------------------------------------------
+def load_manifest(path: str | Path) -> Manifest:
+    """Read, validate and expand a manifest; read each course once.
+
+    Raises
+    ------
+    InputError
+        One line naming the manifest and the table, for a manifest whose
+        shape is wrong.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(f"{path}: manifest not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, not a manifest") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a valid TOML manifest ({exc})") from None
+    return expand(data, path)
+
+
+def expand(data: dict, path: str | Path = "manifest.toml") -> Manifest:
+    """Expand a parsed manifest into cases with ids (see the module docstring)."""
+    path = Path(path)
+    base = path.parent
+    where = str(path)
+    _check_keys(data, {"batch", "product", "case"}, where)
+    settings = _table(data.get("batch", {}), f"{where}: [batch]")
+    _check_keys(settings, {"name", "chunk_size"}, f"{where}: [batch]")
+    name = settings.get("name", path.stem)
+    if not isinstance(name, str):
+        raise InputError(f"{where}: [batch]: name must be a string, got {name!r}")
+    chunk_size = settings.get("chunk_size", DEFAULT_CHUNK_SIZE)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise InputError(f"{where}: [batch]: chunk_size must be a positive integer, got {chunk_size!r}")
+
+    specs = []  # (source, course spec, rider label, rider params | None, rider error, method, options)
+    products = data.get("product", [])
+    if isinstance(products, dict):
+        products = [products]
+    if not isinstance(products, list):
+        raise InputError(f"{where}: product must be a table or an array of tables ([[product]])")
+    for i, prod in enumerate(products, start=1):
+        specs.extend(_expand_product(prod, f"{where}: product {i}", base))
+        if len(specs) > MAX_CASES:
+            raise InputError(f"{where}: more than {MAX_CASES} cases; check the sweeps")
+    explicit = data.get("case", [])
+    if isinstance(explicit, dict):
+        explicit = [explicit]
+    if not isinstance(explicit, list):
+        raise InputError(f"{where}: case must be an array of tables ([[case]])")
+    for i, case in enumerate(explicit, start=1):
+        specs.append(_expand_case(case, f"{where}: case {i}", base))
+    if not specs:
+        raise InputError(f"{where}: no cases; add [[product]] or [[case]] tables")
+    if len(specs) > MAX_CASES:
+        raise InputError(f"{where}: more than {MAX_CASES} cases; check the sweeps")
+
+    courses, digests = {}, {}
+    for spec in dict.fromkeys(s[1] for s in specs):
+        courses[spec], digests[spec] = _read_course(spec)
+    cases, seen = [], {}
+    for order, (source, course, rider_label, rider, rider_error, method, options) in enumerate(specs):
+        inputs = {"course": {"path": course.label, "sha256": digests[course], "options": dict(course.options)},
+                  "rider": rider if rider is not None else {"unresolved": rider_label},
+                  "method": method, "options": options}
+        case_id = hashlib.sha256(canonical(inputs).encode()).hexdigest()[:ID_LENGTH]
+        if case_id in seen:
+            raise InputError(f"{source}: the same case as {seen[case_id]} (same course, rider, method and options)")
+        seen[case_id] = source
+        error = rider_error
+        if error is None and isinstance(courses[course], str):
+            error = courses[course]
+        cases.append(Case(id=case_id, source=source, course=course, rider_label=rider_label, rider=rider,
+                          method=method, options=options, error=error, order=order))
+    return Manifest(path=path, name=name, chunk_size=chunk_size, cases=cases, courses=courses)
+
+
+def _read_course(spec: CourseSpec):
+    """The course (or its error message) and the SHA-256 of the file's bytes."""
+    try:
+        digest = hashlib.sha256(spec.path.read_bytes()).hexdigest()
+    except OSError:
+        digest = "unreadable"
+    try:
+        return spec.read(), digest
+    except InputError as exc:
+        return str(exc), digest
+
+
+# ---------------------------------------------------------------------------
+# products and explicit cases
+# ---------------------------------------------------------------------------
+def _expand_product(prod, where: str, base: Path) -> list:
+    prod = _table(prod, where)
+    _check_keys(prod, {"courses", "riders", "methods", "sweep", "options"}, where)
+    for key in ("courses", "riders", "methods"):
+        if key not in prod:
+            raise InputError(f"{where}: missing {key} (a list)")
+    courses = [_course_spec(c, f"{where}: courses", base) for c in _list(prod["courses"], f"{where}: courses")]
+    riders = [_rider_spec(r, f"{where}: riders", base) for r in _list(prod["riders"], f"{where}: riders")]
+    methods = [_method(m, f"{where}: methods") for m in _list(prod["methods"], f"{where}: methods")]
+    if len(set(methods)) != len(methods):
+        raise InputError(f"{where}: methods lists a method twice")
+    option_sets = _product_options(prod.get("options", {}), methods, f"{where}: options")
+    sweep = _sweep(prod.get("sweep", {}), f"{where}: sweep")
+    keys = list(sweep)
+    points = [dict(zip(keys, values)) for values in snake([sweep[k] for k in keys])]
+    out = []
+    for course in courses:
+        for label, params, error in riders:
+            for method in methods:
+                for options in option_sets[method]:
+                    for point in points:
+                        r_label, r_params, r_error = _apply_sweep(label, params, error, point)
+                        out.append((where, course, r_label, r_params, r_error, method, options))
+    return out
+
+
+def _expand_case(case, where: str, base: Path):
+    case = _table(case, where)
+    _check_keys(case, {"course", "rider", "method", "options"}, where)
+    for key in ("course", "rider", "method"):
+        if key not in case:
+            raise InputError(f"{where}: missing {key}")
+    course = _course_spec(case["course"], f"{where}: course", base)
+    label, params, error = _rider_spec(case["rider"], f"{where}: rider", base)
+    method = _method(case["method"], f"{where}: method")
+    options = _options(case.get("options", {}), method, f"{where}: options")
+    label, params, error = _apply_sweep(label, params, error, {})
+    return (where, course, label, params, error, method, options)
+
+
+def snake(axes: list[list]) -> list[tuple]:
+    """The product of `axes` in serpentine (reflected Gray) order.
+
+    Consecutive points differ in one coordinate by one step, so in a sweep
+    every case has its neighbour just before it: the warm start is always
+    from a neighbour, never from the far end of the previous row.
+    """
+    if not axes:
+        return [()]
+    inner = snake(axes[1:])
+    out = []
+    for i, value in enumerate(axes[0]):
+        for rest in (inner if i % 2 == 0 else inner[::-1]):
+            out.append((value,) + rest)
+    return out
+
+
+def _apply_sweep(label, params, error, point):
+    """The rider of one sweep point: its fields, its name and whether it is valid."""
+    if params is None:
+        return label, None, error
+    params = dict(params, **{k: float(v) for k, v in point.items()})
+    if point:
+        suffix = ",".join(f"{k}={_fmt(v)}" for k, v in point.items())
+        params["name"] = f"{params['name']}[{suffix}]"
+    try:
+        Rider(**params)
+    except InputError as exc:
+        return params["name"], params, str(exc)
+    return params["name"], params, None
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.12g}"
+
+
+# ---------------------------------------------------------------------------
+# the pieces
+# ---------------------------------------------------------------------------
+def _course_spec(value, where: str, base: Path) -> CourseSpec:
+    if isinstance(value, str):
+        label, options = value, {}
+    elif isinstance(value, dict):
+        _check_keys(value, {"path", *COURSE_OPTIONS}, where)
+        if "path" not in value or not isinstance(value["path"], str):
+            raise InputError(f"{where}: a course table needs path = \"FILE\"")
+        label = value["path"]
+        options = {k: _number(value[k], f"{where}: {k}") for k in COURSE_OPTIONS if k in value}
+    else:
+        raise InputError(f"{where}: a course is a path or a table {{path = ..., segment_length_m = ...}}, "
+                         f"got {value!r}")
+    if not label.strip():
+        raise InputError(f"{where}: empty course path")
+    return CourseSpec(label=label, path=base / label, options=tuple(sorted(options.items())))
+
+
+def _rider_spec(value, where: str, base: Path):
+    """(label, fields or None, error or None) of a rider entry."""
+    if isinstance(value, str):
+        if value in PRESETS:
+            return value, _floats(PRESETS[value].to_dict()), None
+        path = base / value
+        if path.suffix == ".toml" or path.exists():
+            try:
+                return value, _floats(Rider.from_toml(path).to_dict()), None
+            except InputError as exc:
+                return value, None, str(exc)
+        raise InputError(f"{where}: unknown rider preset {value!r}; expected one of "
+                         f"{', '.join(sorted(PRESETS))} or a .toml file")
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: a rider is a preset name, a TOML file or a table, got {value!r}")
+    _check_keys(value, {"preset", "file", "name", *RIDER_FIELDS}, where)
+    if "preset" in value and "file" in value:
+        raise InputError(f"{where}: give preset or file, not both")
+    overrides = {}
+    for key in RIDER_FIELDS:
+        if key in value:
+            overrides[key] = _number(value[key], f"{where}: {key}")
+    if "name" in value and not isinstance(value["name"], str):
+        raise InputError(f"{where}: name must be a string, got {value['name']!r}")
+    source = value.get("file", value.get("preset", "ecmi2009"))
+    if not isinstance(source, str):
+        raise InputError(f"{where}: preset and file are strings, got {source!r}")
+    if "preset" in value and value["preset"] not in PRESETS:
+        raise InputError(f"{where}: unknown rider preset {value['preset']!r}; "
+                         f"expected one of {', '.join(sorted(PRESETS))}")
+    label, params, error = _rider_spec(source, where, base)
+    if params is None:
+        return value.get("name", label), None, error
+    params = dict(params, **{k: float(v) for k, v in overrides.items()})
+    if "name" in value:
+        params["name"] = value["name"]
+    elif overrides:
+        params["name"] = f"{params['name']}[{','.join(f'{k}={_fmt(v)}' for k, v in overrides.items())}]"
+    return params["name"], params, None
+
+
+def _method(value, where: str) -> str:
+    if value not in METHODS:
+        raise InputError(f"{where}: unknown method {value!r}; expected one of {', '.join(METHODS)}")
+    return value
+
+
+def _product_options(value, methods, where: str) -> dict:
+    value = _table(value, where)
+    for key in value:
+        if key not in METHODS:
+            raise InputError(f"{where}: {key!r} is not a method; options are tables per method, "
+                             f"e.g. [product.options.nlp] tol = 1e-8")
+        if key not in methods:
+            raise InputError(f"{where}: options for {key!r}, which is not among the methods {', '.join(methods)}")
+    out = {}
+    for method in methods:
+        sets = value.get(method, {})
+        if isinstance(sets, dict):
+            sets = [sets]
+        if not isinstance(sets, list) or not sets:
+            raise InputError(f"{where}: {method}: a table of options or a non-empty list of tables")
+        out[method] = [_options(s, method, f"{where}: {method}") for s in sets]
+        if len({canonical(o) for o in out[method]}) != len(out[method]):
+            raise InputError(f"{where}: {method}: the same options listed twice")
+    return out
+
+
+def _options(value, method: str, where: str) -> dict:
+    value = _table(value, where)
+    kinds = METHOD_OPTIONS[method]
+    _check_keys(value, set(kinds), where)
+    out = {}
+    for key, kind in kinds.items():
+        if key not in value:
+            continue
+        x = value[key]
+        if isinstance(kind, tuple):
+            if x not in kind:
+                raise InputError(f"{where}: {key} must be one of {', '.join(map(repr, kind))}, got {x!r}")
+        elif kind == "bool":
+            if not isinstance(x, bool):
+                raise InputError(f"{where}: {key} must be true or false, got {x!r}")
+        elif kind == "int":
+            if isinstance(x, bool) or not isinstance(x, int):
+                raise InputError(f"{where}: {key} must be an integer, got {x!r}")
+        elif kind == "table":
+            x = _table(x, f"{where}: {key}")
+        else:
+            x = _number(x, f"{where}: {key}")
+        out[key] = x
+    if method == "heuristic":
+        out.setdefault("rng", DEFAULT_SEED)
+    if method == "nlp" and out.get("warm_start") == "heuristic":
+        out["heuristic_options"] = dict(out.get("heuristic_options", {}))
+        out["heuristic_options"].setdefault("rng", DEFAULT_SEED)
+    return out
+
+
+def _sweep(value, where: str) -> dict[str, list[float]]:
+    value = _table(value, where)
+    out = {}
+    for key, spec in value.items():
+        if key not in RIDER_FIELDS:
+            raise InputError(f"{where}: {key!r} is not a rider field; expected one of {', '.join(RIDER_FIELDS)}")
+        out[key] = sweep_values(spec, f"{where}: {key}")
+    return out
+
+
+def sweep_values(spec, where: str = "sweep") -> list[float]:
+    """The values of one swept parameter.
+
+    `spec` is a number, a list of numbers, ``{start, stop, step}`` (stop
+    included when it lies on the grid) or ``{start, stop, num}`` (evenly
+    spaced, both ends included).  Values are rounded to 12 significant
+    digits so that 0.1 steps give 0.3, not 0.30000000000000004.
+    """
+    if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+        return [float(_number(spec, where))]
+    if isinstance(spec, list):
+        if not spec:
+            raise InputError(f"{where}: an empty list")
+        values = [float(_number(x, where)) for x in spec]
+        if len(set(values)) != len(values):
+            raise InputError(f"{where}: a value is listed twice")
+        return values
+    if not isinstance(spec, dict):
+        raise InputError(f"{where}: a number, a list, {{start, stop, step}} or {{start, stop, num}}, got {spec!r}")
+    keys = set(spec)
+    if keys not in ({"start", "stop", "step"}, {"start", "stop", "num"}):
+        raise InputError(f"{where}: a range needs start, stop and either step or num, got keys {', '.join(sorted(keys))}")
+    start, stop = _number(spec["start"], f"{where}: start"), _number(spec["stop"], f"{where}: stop")
+    if stop < start:
+        raise InputError(f"{where}: stop {stop:g} is below start {start:g}")
+    if "step" in spec:
+        step = _number(spec["step"], f"{where}: step")
+        if step <= 0:
+            raise InputError(f"{where}: step must be positive, got {step:g}")
+        count = math.floor((stop - start) / step * (1 + 1e-12) + 1e-9) + 1
+        if count > MAX_CASES:
+            raise InputError(f"{where}: {count} values; check the step")
+        return [float(_fmt(start + i * step)) for i in range(count)]
+    num = spec["num"]
+    if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+        raise InputError(f"{where}: num must be a positive integer, got {num!r}")
+    if num > MAX_CASES:
+        raise InputError(f"{where}: {num} values; check num")
+    if num == 1:
+        return [float(start)]
+    if start == stop:
+        raise InputError(f"{where}: num = {num} values between equal start and stop")
+    return [float(_fmt(start + (stop - start) * i / (num - 1))) for i in range(num)]
+
+
+def _number(x, where: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise InputError(f"{where}: must be a finite number, got {x!r}")
+    return x
+
+
+def _floats(params: dict) -> dict:
+    return {k: (v if k == "name" else float(v)) for k, v in params.items()}
+
+
+def _table(value, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: must be a table, got {value!r}")
+    return value
+
+
+def _list(value, where: str) -> list:
+    if isinstance(value, (str, dict)):
+        value = [value]
+    if not isinstance(value, list) or not value:
+        raise InputError(f"{where}: must be a non-empty list")
+    return value
+
+
+def _check_keys(table: dict, allowed: set, where: str) -> None:
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(unknown)}; expected some of {', '.join(sorted(allowed))}")

@@ -1,0 +1,147 @@
+"""What runs on a worker: one case, and a chunk of cases in a row.
+
+A *job* is the plain dict a worker needs for one case: ``id``, ``rider``
+(the rider's fields), ``method`` and ``options``.  The course travels
+beside it as a `Course`, so workers need no access to the driver's files
+(a Dask cluster on other machines).  `run_case` never raises: an
+exception becomes an output with ``status = "error"``.
+
+The warm start of a sweep: an NLP case starts from its neighbour's plan
+(the case before it in its chunk) when that neighbour succeeded.  The
+neighbour's plan is rebuilt from its rider and its powers by `simulate`
+(a few milliseconds), the same whether the neighbour was solved a moment
+ago in this process or read back from its case file by a rerun, so a
+resumed batch makes exactly the same solves as an uninterrupted one.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+
+import numpy as np
+
+from ..errors import PacingError
+
+#: A Dask worker may run several threads; the cached CasADi solver keeps its
+#: statistics per Function, not per call, so one process solves one case at a time.
+_SOLVE_LOCK = threading.Lock()
+
+
+def pacing_version() -> str:
+    """The pacing version of this process (the driver asks every Dask worker)."""
+    from .. import __version__
+
+    return __version__
+
+
+def error_output(job_id: str, message: str, wall_time_s: float = 0.0) -> dict:
+    return {"id": job_id, "status": "error", "message": message, "wall_time_s": wall_time_s,
+            "worker": _worker_name()}
+
+
+def run_case(job: dict, course, reuse: bool = True, warm_job: dict | None = None,
+             warm_out: dict | None = None) -> dict:
+    """Solve one case; the output holds the times, the plan's powers and the status.
+
+    Parameters
+    ----------
+    job : dict
+        ``id``, ``rider`` (fields of `pacing.Rider`), ``method``, ``options``.
+    course : Course
+    reuse : bool
+        Share the cached NLP of this segment count and warm-start from the
+        neighbour (False: build every NLP anew and start from constant power).
+    warm_job, warm_out : dict, optional
+        The neighbour's job and output (the warm start of an NLP case).
+
+    Returns
+    -------
+    dict
+        ``status`` is ``"ok"`` (a plan the solver vouches for), ``"failed"``
+        (the solver ran and reports failure) or ``"error"`` (an exception).
+    """
+    t0 = time.perf_counter()
+    try:
+        with _SOLVE_LOCK:
+            return _run(job, course, reuse, warm_job, warm_out, t0)
+    except PacingError as exc:
+        return error_output(job["id"], str(exc), time.perf_counter() - t0)
+    except Exception as exc:  # noqa: BLE001 - a failing case is a row, the batch goes on
+        return error_output(job["id"], f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
+
+
+def _run(job, course, reuse, warm_job, warm_out, t0) -> dict:
+    from ..rider import Rider
+    from ..simulate import simulate
+    from ..solvers import solve
+
+    rider = Rider(**job["rider"])
+    method = job["method"]
+    options = dict(job["options"])
+    warm_from = None
+    if method == "nlp":
+        options["reuse"] = reuse
+        if options.get("warm_start", "neighbour") == "neighbour":
+            options.pop("warm_start", None)
+            if reuse and warm_out is not None and warm_out.get("status") == "ok" and warm_out.get("power_w"):
+                neighbour = Rider(**warm_job["rider"])
+                options["warm_start"] = simulate(course, neighbour, np.asarray(warm_out["power_w"], dtype=float))
+                warm_from = warm_job["id"]
+    if method == "heuristic":
+        options["progress"] = False
+    constant_s = simulate(course, rider, rider.cp_w).total_time_s
+    result = solve(course, rider, method, **options)
+    time_s = result.total_time_s
+    out = {
+        "id": job["id"],
+        "status": "ok" if result.success else "failed",
+        "message": result.message,
+        "time_s": time_s,
+        "constant_time_s": constant_s,
+        "gain_s": constant_s - time_s,
+        "gain_pct": 100.0 * (constant_s - time_s) / constant_s,
+        "avg_power_w": result.avg_power_w,
+        "final_exertion": result.final_exertion,
+        "max_exertion": result.max_exertion,
+        "iterations": int(result.nit),
+        "warm_start": warm_from or (_warm_label(job) if method == "nlp" else ""),
+        "wall_time_s": time.perf_counter() - t0,
+        "worker": _worker_name(),
+    }
+    extras = result.extras
+    for key in ("build_time_s", "sensitivities", "certified_global", "ipopt_status"):
+        if key in extras:
+            out[key] = extras[key]
+    out["power_w"] = [float(p) for p in result.power_w]
+    return out
+
+
+def _warm_label(job) -> str:
+    warm = job["options"].get("warm_start", "neighbour")
+    return "constant" if warm == "neighbour" else warm
+
+
+def _worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_chunk(items: list, course, reuse: bool, emit) -> None:
+    """Run the jobs of one chunk in order, calling ``emit(output)`` after each.
+
+    `items` are ``(job, warm)`` pairs; `warm` is None (start cold),
+    ``"previous"`` (the neighbour is the item before, solved just now), or a
+    ``(warm_job, warm_out)`` pair read back from a case file.
+    """
+    previous = (None, None)
+    for job, warm in items:
+        if warm == "previous":
+            warm_job, warm_out = previous
+        elif warm is None:
+            warm_job, warm_out = None, None
+        else:
+            warm_job, warm_out = warm
+        out = run_case(job, course, reuse, warm_job, warm_out)
+        emit(out)
+        previous = (job, out)
