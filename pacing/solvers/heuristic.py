@@ -128,8 +128,9 @@ Defaults and why
 (its T_2, 1:29:10); it costs no exertion (R(P0) = 0), so the initial plan is
 feasible, and the heuristic only adds power to it.  ``p_down_w = 0`` W:
 freewheel on the descents, the report's advice to "use descents to recover
-energy"; on the ecmi2009 proxy it also gives the fastest 20-loop plans of
-the settings in ``docs/validation.md``.
+energy"; on the ecmi2009 proxy it gives the fastest 20-loop plans of the
+Pd values in ``docs/validation.md`` (0 to 435 W: 5198 to 5330 s), because
+the heuristic only adds power and the initial plan is a floor.
 
 References
 ----------
