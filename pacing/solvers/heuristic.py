@@ -130,7 +130,9 @@ feasible, and the heuristic only adds power to it.  ``p_down_w = 0`` W:
 freewheel on the descents, the report's advice to "use descents to recover
 energy"; on the ecmi2009 proxy it gives the fastest 20-loop plans of the
 Pd values in ``docs/validation.md`` (0 to 435 W: 5198 to 5330 s), because
-the heuristic only adds power and the initial plan is a floor.
+the heuristic only adds power and the initial plan is a floor.  (A lower
+initial power elsewhere, 300 W, is 12 s faster still but takes three times
+as many steps, and is no longer the report's baseline.)
 
 References
 ----------
