@@ -85,9 +85,9 @@ def _elevation(ax, course, *, label: bool = True) -> None:
 
 def _power(ax, result: Result, *, colour=None, label=None, cp_label: bool = True) -> None:
     ax.stairs(result.power_w, _km(result.course), color=colour or _colour(result), lw=1.0, label=label,
-              baseline=None)
+              baseline=None, zorder=3)  # above the CP line, which a constant plan lies on
     cp = result.rider.cp_w
-    ax.axhline(cp, color="k", ls="--", lw=0.8, alpha=0.7)
+    ax.axhline(cp, color="k", ls="--", lw=0.8, alpha=0.7, zorder=2)
     if cp_label:
         ax.annotate(f"CP\n{cp:g} W", xy=(1.0, cp), xycoords=("axes fraction", "data"),
                     xytext=(3, 0), textcoords="offset points", ha="left", va="center", fontsize=8)
@@ -274,7 +274,8 @@ def plot_elevation_power(result: Result) -> "Figure":  # noqa: F821
                       np.column_stack([km[1:], np.full(len(km) - 1, base)])], axis=1)
     cp = result.rider.cp_w
     p = result.power_w
-    norm = TwoSlopeNorm(vcenter=cp, vmin=min(float(p.min()), cp - 1.0), vmax=max(float(p.max()), cp + 1.0))
+    # at least CP -+ 25 %, so that a nearly constant plan is drawn white, not as noise on a 1 W scale
+    norm = TwoSlopeNorm(vcenter=cp, vmin=min(float(p.min()), 0.75 * cp), vmax=max(float(p.max()), 1.25 * cp))
     fig = _figure((10, 4.2))
     ax = fig.subplots()
     poly = PolyCollection(quads, array=p, cmap="RdBu_r", norm=norm, edgecolors="face", linewidths=0.3)

@@ -177,3 +177,18 @@ def test_demo_writes_its_files(tmp_path, capsys):
     assert_png(tmp_path / "fig2_speed_constant_power.png")
     assert_png(tmp_path / "heuristic_vs_nlp.png")
     assert not list(tmp_path.glob("*.svg"))
+
+
+def test_written_files_are_readable_like_any_other_file(tmp_path):
+    """mkstemp makes 0600 files; the atomic writer gives them 0666 less the umask, as open() would."""
+    import os
+    import stat
+
+    from pacing.output import write_text_atomic
+
+    umask = os.umask(0o022)
+    os.umask(umask)
+    ordinary = tmp_path / "ordinary.txt"
+    ordinary.write_text("x")
+    ours = write_text_atomic(tmp_path / "ours.txt", "x")
+    assert stat.S_IMODE(ours.stat().st_mode) == stat.S_IMODE(ordinary.stat().st_mode) == 0o666 & ~umask
