@@ -81,9 +81,10 @@ channel is 3-7 % short of the distance, which agrees with the geodesic
 length of the path within 0.2 %); otherwise the central difference of the
 distance over about `speed_window_s` (default 4 s), because 1 Hz distance
 steps are noisy and ``v^3`` of a noisy speed is biased upwards.  Power is
-the mean of the step's two samples.  Air density is that of the ICAO
-standard atmosphere's pressure at the recorded elevation and
-`temperature_c`, unless `rho_kg_m3` is given.  Wind is not modelled; it
+the mean of the step's two samples.  Air density is the package's
+`pacing.model.air_density` at the recorded elevation (the standard
+atmosphere, or `temperature_c` at the ride's start with the standard lapse
+rate), unless `rho_kg_m3` is given.  Wind is not modelled; it
 shows in the residual and, on average over a ride, in c_r and c_wA.
 
 References
@@ -93,9 +94,7 @@ References
 .. [2] J. C. Martin, D. L. Milliken, J. E. Cobb, K. L. McFadden and
    A. R. Coggan, "Validation of a mathematical model for road cycling
    power", J. Appl. Biomech. 14, 276-291, 1998 (drivetrain efficiency
-   97.7 %, wheels' moment of inertia 0.14 kg m^2, tyre radius 0.311 m).
-.. [3] ICAO, "Manual of the ICAO Standard Atmosphere", Doc 7488, 3rd ed.,
-   1993.
+   0.976, wheels' moment of inertia 0.14 kg m^2, tyre radius 0.311 m).
 """
 from __future__ import annotations
 
@@ -107,8 +106,8 @@ import numpy as np
 
 from .errors import InputError
 
-#: Drivetrain efficiency of Martin et al. (1998) [-].
-EFFICIENCY = 0.977
+#: Drivetrain efficiency of Martin et al. (1998) [-], as in `pacing.model.Model.realistic`.
+EFFICIENCY = 0.976
 #: Moment of inertia of both wheels [kg m^2] and tyre radius [m], Martin et al. (1998).
 WHEEL_INERTIA_KG_M2 = 0.14
 WHEEL_RADIUS_M = 0.311
@@ -196,18 +195,6 @@ class Calibration:
         return "\n".join(lines)
 
 
-def air_density(elevation_m, temperature_c: float = 15.0):
-    """Air density [kg/m^3] at the standard atmosphere's pressure for `elevation_m`.
-
-    ``p = 101325 (1 - 2.25577e-5 h)^5.25588`` Pa (ICAO [3]_ troposphere),
-    ``rho = p / (287.058 T)`` with ``T`` the given air temperature [K];
-    dry air.  At 0 m and 15 C: 1.225 kg/m^3.
-    """
-    h = np.asarray(elevation_m, dtype=float)
-    p = 101325.0 * (1.0 - 2.25577e-5 * h) ** 5.25588
-    return p / (287.058 * (temperature_c + 273.15))
-
-
 def virtual_elevation(ride, mass_kg: float, cda_m2: float, crr: float, **options) -> np.ndarray:
     """The virtual elevation at each sample for given c_wA, c_r and mass [m].
 
@@ -227,7 +214,7 @@ def virtual_elevation(ride, mass_kg: float, cda_m2: float, crr: float, **options
 
 
 def fit_cda_crr(ride, mass_kg: float, *, fit_mass: bool = False, rho_kg_m3: float | None = None,
-                temperature_c: float = 15.0, efficiency: float = EFFICIENCY, window_m: float = 1000.0,
+                temperature_c: float | None = None, efficiency: float = EFFICIENCY, window_m: float = 1000.0,
                 trim: float = 3.0, min_speed_ms: float = 2.5, min_power_w: float = 20.0,
                 max_dt_s: float | None = None, max_power_w: float = 2000.0, max_accel_ms2: float = 2.0,
                 max_grade: float = 0.3, speed_source: str = "auto", speed_window_s: float = 4.0,
@@ -249,13 +236,14 @@ def fit_cda_crr(ride, mass_kg: float, *, fit_mass: bool = False, rho_kg_m3: floa
         Fit the mass too (module doc: it is then ``m / (eta k)``, k the
         power meter's scale error).
     rho_kg_m3 : float, optional
-        Constant air density [kg/m^3].  Default: `air_density` at each
-        sample's recorded elevation and `temperature_c`.
-    temperature_c : float
-        Air temperature [C] for the default air density.
+        Constant air density [kg/m^3].  Default: `pacing.model.air_density`
+        at each sample's recorded elevation.
+    temperature_c : float, optional
+        Air temperature [C] at the ride's start for that air density
+        (standard lapse rate from there); default: the standard atmosphere's.
     efficiency : float
         Drivetrain efficiency [-]: the share of the recorded power that
-        reaches the rear wheel (0.977 [2]_ for a crank or pedal meter; 1 for
+        reaches the rear wheel (0.976 [2]_ for a crank or pedal meter; 1 for
         a hub).
     window_m : float
         Length of the windows, each with its own offset [m] (module doc).
@@ -447,7 +435,7 @@ def _check_number(key, value, *, positive=True):
         raise InputError(f"{key} must be a {'positive' if positive else 'non-negative'} finite number, got {value!r}")
 
 
-def _prepare(ride, mass_kg, *, rho_kg_m3=None, temperature_c=15.0, efficiency=EFFICIENCY, min_speed_ms=2.5,
+def _prepare(ride, mass_kg, *, rho_kg_m3=None, temperature_c=None, efficiency=EFFICIENCY, min_speed_ms=2.5,
              min_power_w=20.0, max_dt_s=None, max_power_w=2000.0, max_accel_ms2=2.0, max_grade=0.3,
              speed_source="auto", speed_window_s=4.0, wheel_inertia_kg_m2=WHEEL_INERTIA_KG_M2,
              wheel_radius_m=WHEEL_RADIUS_M, g_ms2=9.81) -> dict:
@@ -470,8 +458,8 @@ def _prepare(ride, mass_kg, *, rho_kg_m3=None, temperature_c=15.0, efficiency=EF
     for key, value in (("min_speed_ms", min_speed_ms), ("min_power_w", min_power_w),
                        ("wheel_inertia_kg_m2", wheel_inertia_kg_m2)):
         _check_number(key, value, positive=False)
-    if isinstance(temperature_c, bool) or not isinstance(temperature_c, (int, float)) or not (
-            math.isfinite(temperature_c) and temperature_c > -273.15):
+    if temperature_c is not None and (isinstance(temperature_c, bool) or not isinstance(temperature_c, (int, float))
+                                      or not (math.isfinite(temperature_c) and temperature_c > -273.15)):
         raise InputError(f"temperature_c must be a finite temperature above -273.15 C, got {temperature_c!r}")
     if rho_kg_m3 is not None:
         _check_number("rho_kg_m3", rho_kg_m3)
@@ -558,7 +546,14 @@ def _prepare(ride, mass_kg, *, rho_kg_m3=None, temperature_c=15.0, efficiency=EF
             notes.append(f"recorded speed scaled by {factor:.4f} to cover the recorded distance")
 
     # energy columns (see the docstring)
-    rho = np.full(n, float(rho_kg_m3)) if rho_kg_m3 is not None else air_density(np.nan_to_num(z), temperature_c)
+    if rho_kg_m3 is not None:
+        rho = np.full(n, float(rho_kg_m3))
+    else:
+        from .model import air_density
+
+        known = np.flatnonzero(np.isfinite(z))
+        z_ref = float(z[known[0]]) if len(known) else 0.0
+        rho = air_density(np.where(np.isfinite(z), z, z_ref), temperature_c=temperature_c, reference_m=z_ref)
     rho_step = 0.5 * (rho[1:] + rho[:-1])
     j_kg = wheel_inertia_kg_m2 / wheel_radius_m ** 2
     with np.errstate(invalid="ignore"):

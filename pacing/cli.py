@@ -167,9 +167,9 @@ def get_parser() -> argparse.ArgumentParser:
                    help="fit the mass too (what is fitted is mass / power-meter scale; --mass is the start)")
     p.add_argument("--window", type=float, default=1000.0, metavar="METRES",
                    help="windows with their own elevation offset [m] (default 1000)")
-    p.add_argument("--efficiency", type=float, default=0.977, help="drivetrain efficiency (default 0.977; 1 for a hub meter)")
-    p.add_argument("--temperature", type=float, default=15.0, metavar="CELSIUS",
-                   help="air temperature for the air density at the recorded elevation (default 15)")
+    p.add_argument("--efficiency", type=float, default=0.976, help="drivetrain efficiency (default 0.976; 1 for a hub meter)")
+    p.add_argument("--temperature", type=float, metavar="CELSIUS",
+                   help="air temperature at the start, for the air density (default: the standard atmosphere's)")
     p.add_argument("--rho", type=float, metavar="KG_M3", help="a constant air density instead [kg/m^3]")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.add_argument("--debug", action="store_true", help="show tracebacks")

@@ -20,9 +20,9 @@ import pytest
 from geographiclib.geodesic import Geodesic
 
 from pacing import InputError
-from pacing.calibrate import (EFFICIENCY, WHEEL_INERTIA_KG_M2, WHEEL_RADIUS_M, air_density, fit_cda_crr,
-                              virtual_elevation)
+from pacing.calibrate import EFFICIENCY, WHEEL_INERTIA_KG_M2, WHEEL_RADIUS_M, fit_cda_crr, virtual_elevation
 from pacing.cli import main
+from pacing.model import air_density
 from pacing.physics import power_from_speed
 from pacing.ride import COLUMNS, read_ride
 
