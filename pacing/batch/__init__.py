@@ -84,7 +84,7 @@ class BatchSummary:
 
     def line(self) -> str:
         head = (f"{self.cases} cases ({self.run} run now, {self.skipped} already done): {self.ok} ok, "
-                f"{self.failed} failed, {self.errors} errors")
+                f"{self.failed} failed, {self.errors} error{'' if self.errors == 1 else 's'}")
         if self.pending:
             head += f", {self.pending} not run"
         rate = f"{self.cases_per_s:.2f} cases/s" if self.run else "nothing to run"
