@@ -235,6 +235,12 @@ def print_summary(summary: dict, as_json: bool) -> None:
         f"avg power   {summary['avg_power_w']:.1f} W (time-weighted)",
         f"exertion    final {summary['final_exertion']:.4f}, max {summary['max_exertion']:.4f}",
     ]
+    c = summary.get("course_cleaning")
+    if c:  # a GPS (or cleaned CSV) course: what pacing.cleaning did, in one line
+        lo, hi = c["grade_range_after"]
+        lines.insert(1, f"cleaning    ascent {c['ascent_before_m']:.0f} m raw -> {c['ascent_after_m']:.0f} m "
+                        f"(5 m hysteresis {c['ascent_hysteresis_5m_m']:.0f} m), grades {100 * lo:+.0f}..{100 * hi:+.0f} %, "
+                        f"{c.get('duplicates_dropped', 0)} duplicates dropped, {c['grades_clipped']} grades clipped")
     print("\n".join(lines))
 
 

@@ -361,3 +361,20 @@ def test_cli_cleaning_options_reach_the_course(capsys, tmp_path):
 def test_cli_csv_summary_has_no_cleaning(capsys):
     status, out, _ = run(capsys, "simulate", TRACKS / "ecmi2009-proxy.csv", "--power", "435", "--json")
     assert status == 0 and "course_cleaning" not in json.loads(out)
+
+
+def test_cli_table_shows_the_cleaning_line(capsys, tmp_path):
+    f = write(tmp_path, "ride.gpx", gpx_doc(line(200, grade_m=0.8)))
+    status, out, _ = run(capsys, "simulate", f, "--power", "250")
+    assert status == 0
+    cleaning = [ln for ln in out.splitlines() if ln.startswith("cleaning")]
+    assert len(cleaning) == 1 and "5 m hysteresis" in cleaning[0]
+    status, out, _ = run(capsys, "simulate", TRACKS / "ecmi2009-proxy.csv", "--power", "435")
+    assert "cleaning" not in out
+
+
+def test_cli_compare_takes_a_gps_file(capsys):
+    status, out, err = run(capsys, "compare", BUNDLED, "--rider", AMATEUR, "--json", "--quiet", "--loops", "2")
+    assert status == 0, err
+    rows = {r["method"]: r for r in json.loads(out)}
+    assert rows["nlp"]["time_s"] <= rows["constant"]["time_s"]
