@@ -139,6 +139,25 @@ def test_rider_fields_change_the_solve(client, capsys, tmp_path):
     assert r.json()["rider"]["cp_w"] == 250
 
 
+def test_every_preset_fits_the_page_bounds():
+    """A preset the page offers must pass the page's own checks, or the browser blocks it."""
+    from pacing.web.app import RIDER_FIELDS, rider_presets
+
+    for name, rider in rider_presets().items():
+        for f in RIDER_FIELDS:
+            assert f.min <= getattr(rider, f.name) <= f.max, (name, f.name)
+
+
+def test_bundled_tcx_course(client, capsys):
+    tracks = client.app.state.tracks
+    name = next((t for t in tracks if ".tcx" in t), None)
+    if name is None:
+        pytest.skip("no bundled TCX course in tracks/")
+    r = client.post("/api/solve", data={"track": name, "method": "nlp"})
+    assert r.status_code == 200, r.text
+    assert r.json()["summary"]["time_s"] == cli_json(capsys, "solve", str(tracks[name]), "--method", "nlp")["time_s"]
+
+
 # -- bad input: a 4xx and one line, never a traceback ------------------------------------
 
 def assert_clean_error(r, status: int, *words: str) -> str:
@@ -279,3 +298,7 @@ def test_serve_on_a_taken_port_is_one_line_exit_2(capsys):
         assert main(["serve", "--port", str(port)]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"pacing: error: cannot listen on 127.0.0.1:{port}") and err.count("\n") == 1
+    for argv in (["--port", "99999"], ["--host", "192.0.2.1"]):  # TEST-NET-1: not this machine, no DNS
+        assert main(["serve", *argv]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("pacing: error: cannot listen on") and err.count("\n") == 1, err

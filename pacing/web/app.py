@@ -226,6 +226,7 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
 
     app = FastAPI(title="pacing", lifespan=lifespan, docs_url=None, redoc_url=None)
     app.state.max_upload_bytes = max_upload_bytes
+    app.state.tracks = tracks
     templates = Jinja2Templates(directory=str(HERE / "templates"))
 
     # -- errors: one line of JSON, never a traceback ---------------------------
@@ -387,6 +388,7 @@ def serve(host: str = "127.0.0.1", port: int = 8000, **app_options) -> int:
     printed on stdout once it is listening.
     """
     import socket
+    import sys
 
     import uvicorn
 
@@ -396,13 +398,16 @@ def serve(host: str = "127.0.0.1", port: int = 8000, **app_options) -> int:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         sock.bind((host, port))
         sock.listen(128)
-    except OSError as exc:
+    except (OSError, OverflowError) as exc:  # in use, no such address, port beyond 65535
         sock.close()
-        raise InputError(f"cannot listen on {host}:{port} ({exc.strerror or exc})") from None
+        raise InputError(f"cannot listen on {host}:{port} ({getattr(exc, 'strerror', None) or exc})") from None
     sock.set_inheritable(True)
     bound = sock.getsockname()[1]
     shown = f"[{host}]" if family == socket.AF_INET6 else host
     print(f"pacing: serving on http://{shown}:{bound}/ (Ctrl-C stops)", flush=True)
+    if host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"pacing: warning: listening on {host}, not only this machine: anyone who can reach it can run solves",
+              file=sys.stderr, flush=True)
     config = uvicorn.Config(create_app(**app_options), log_level="info", access_log=False)
     server = uvicorn.Server(config)
     try:
