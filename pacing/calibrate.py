@@ -77,7 +77,7 @@ shorter than a quarter window are not used.
 
 Speed: the device's speed where the ride has one, scaled so that it covers
 the device's distance over the steps used (on the Slovenia ride the speed
-channel is 3-7 % short of the distance, which agrees with the geodesic
+channel is 4.5 % short of the distance, which agrees with the geodesic
 length of the path within 0.2 %); otherwise the central difference of the
 distance over about `speed_window_s` (default 4 s), because 1 Hz distance
 steps are noisy and ``v^3`` of a noisy speed is biased upwards.  Power is
