@@ -141,6 +141,7 @@ def test_gpx_upload_solved_with_nlp_shows_the_cli_time(server, tmp_path, capsys)
             page.click("#solve")
             page.wait_for_selector("#error:not([hidden])")
             assert "broken.gpx" in page.text_content("#error")
+            assert page.is_hidden("#results"), "the previous plan is not left on show"
 
             # back to the good file for the picture
             page.set_input_files("#course-file", str(gpx))

@@ -34,7 +34,9 @@ function checkCourse() {
   else $("source-upload").setCustomValidity("");
 }
 
+// A failed solve hides the previous results, so that they are never read as this one's.
 function showError(message) {
+  $("results").hidden = true;
   const box = $("error");
   box.textContent = message;
   box.hidden = false;
