@@ -65,14 +65,14 @@ def run_case(job: dict, course, reuse: bool = True, warm_job: dict | None = None
     t0 = time.perf_counter()
     try:
         with _SOLVE_LOCK:
-            return _run(job, course, reuse, warm_job, warm_out, t0)
+            return _run(job, course, reuse, warm_job, warm_out, t0, time.process_time())
     except PacingError as exc:
         return error_output(job["id"], str(exc), time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - a failing case is a row, the batch goes on
         return error_output(job["id"], f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
 
 
-def _run(job, course, reuse, warm_job, warm_out, t0) -> dict:
+def _run(job, course, reuse, warm_job, warm_out, t0, cpu0) -> dict:
     from ..rider import Rider
     from ..simulate import simulate
     from ..solvers import solve
@@ -108,6 +108,7 @@ def _run(job, course, reuse, warm_job, warm_out, t0) -> dict:
         "iterations": int(result.nit),
         "warm_start": warm_from or (_warm_label(job) if method == "nlp" else ""),
         "wall_time_s": time.perf_counter() - t0,
+        "cpu_time_s": time.process_time() - cpu0,  # of the worker process: less sensitive to a busy machine
         "worker": _worker_name(),
     }
     extras = result.extras
