@@ -321,8 +321,8 @@ def fit_cda_crr(ride, mass_kg: float, *, fit_mass: bool = False, rho_kg_m3: floa
     # -- unknowns: x = (c_wA, c_r[, m]); residual of the centred windows --------------
     lower = [cda_bounds[0], crr_bounds[0]] + ([mass_bounds[0]] if fit_mass else [])
     upper = [cda_bounds[1], crr_bounds[1]] + ([mass_bounds[1]] if fit_mass else [])
-    start = np.clip([0.3, 0.005] + ([mass_kg] if fit_mass else []),
-                    np.add(lower, 1e-6 * np.subtract(upper, lower)), np.subtract(upper, 1e-6 * np.subtract(upper, lower)))
+    margin = 1e-6 * np.subtract(upper, lower)  # least_squares wants a start strictly inside the bounds
+    start = np.clip([0.3, 0.005] + ([mass_kg] if fit_mass else []), np.add(lower, margin), np.subtract(upper, margin))
     scale = [0.1, 0.001] + ([10.0] if fit_mass else [])
 
     def solve(keep):
