@@ -138,8 +138,10 @@ def simulate_inertia(power_w, inputs, rider, model):
             v = v_new
         u_next = 2.0 * v - u
         if not (v > 0 and u_next >= 0 and np.isfinite(v)):
-            raise InputError(f"segment {i + 1}: the rider would stop (power {power_w[i] if np.ndim(power_w) else power_w:g} W "
-                             f"on slope {s[i]:.4f}, entry speed {u:.2f} m/s)")
+            pw = power_w[i] if np.ndim(power_w) else power_w
+            raise InputError(f"segment {i + 1}: with inertia, one step cannot carry the entry speed {u:.2f} m/s "
+                             f"over {di:.0f} m at slope {s[i]:.4f} and {pw:g} W (the speed would reach zero within "
+                             f"the segment); use shorter segments (--segment-length) or more power")
         if u_next > vmax[i + 1]:
             u_next = vmax[i + 1]
             v = 0.5 * (u + u_next)

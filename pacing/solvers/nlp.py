@@ -146,6 +146,22 @@ def make_segment(structure: Structure):
     return segment
 
 
+def initial_guess(course, rider, power_w: float, model: Model) -> Result:
+    """Constant power simulated under `model`, or without inertia where that fails.
+
+    With inertia, one mean-speed step cannot carry a high entry speed up a
+    long steep segment at constant power (the speed would change sign
+    within the step); the optimum avoids such states, so a steady-speed
+    start is good enough for IPOPT.
+    """
+    try:
+        return simulate(course, rider, power_w, model=model)
+    except InputError:
+        if not model.inertia:
+            raise
+        return simulate(course, rider, power_w, model=model.replace(inertia=False))
+
+
 def default_ipopt_options(tol: float = 1e-8) -> dict:
     """IPOPT options: tight feasibility so that the re-check by simulate holds."""
     return {"tol": tol, "constr_viol_tol": 1e-10, "compl_inf_tol": 1e-9, "bound_relax_factor": 0.0,
@@ -194,7 +210,7 @@ class PacingNLP:
         if not 0 <= p_min_w < p_max_w < rider.pmax_w:
             raise InputError(f"need 0 <= p_min_w < p_max_w < Pm, got {p_min_w:g}, {p_max_w:g}, Pm={rider.pmax_w:g}")
         if warm is None:
-            warm = simulate(course, rider, min(max(rider.cp_w, p_min_w), p_max_w), model=model)
+            warm = initial_guess(course, rider, min(max(rider.cp_w, p_min_w), p_max_w), model)
         inputs = segment_inputs(course, rider, model)
         # ---- parameters ------------------------------------------------
         ps = rider.cp_w
