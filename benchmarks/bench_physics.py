@@ -78,7 +78,6 @@ def main(argv=None) -> int:
     share["descents, three real roots"] = float(np.sum(c <= 1) / n)
 
     best, median = min(big), statistics.median(big)
-    verdict = "well under" if best < 0.05 else "under" if best < 0.1 else "NOT under"
     lines = [
         f"`speed_from_power` on {n:,} random segments (slope uniform -30 %..+30 %, power uniform "
         f"0..1200 W with 5 % coasting), the report's rider, {args.repeats} repeats:",
@@ -89,8 +88,9 @@ def main(argv=None) -> int:
         f"| 1,000 segments, one call (mean of 200) | {min(small) * 1e6:.0f} us | "
         f"{statistics.median(small) * 1e6:.0f} us | {min(small_cpu) * 1e6:.0f} us |",
         "",
-        f"Throughput {n / best / 1e6:.0f} million segments per second (best); the issue's target, "
-        f"1,000,000 segments in well under 0.1 s: {verdict} ({best / 0.1:.0%} of 0.1 s).",
+        f"Throughput {n / best / 1e6:.0f} million segments per second (best).  The issue's target is "
+        f"1,000,000 segments in well under 0.1 s: the best run takes {best / 0.1:.0%} of it, "
+        f"the median {median / 0.1:.0%}.",
         "",
         f"Load average at the start: {load:.2f} on {os.cpu_count()} cores (the median suffers first "
         "when other jobs share the machine).",
