@@ -397,6 +397,7 @@ def point_fields(data: bytes, path, fmt: str, fields: dict) -> dict:
     if fmt == "gpx":
         import gpxpy
 
+        parse_xml(data, path, "GPX")  # the defusedxml gate, here too: never feed gpxpy unchecked bytes
         gpx = gpxpy.parse(_xml_text(data, path))
         pieces = [seg.points for trk in gpx.tracks for seg in trk.segments if seg.points]
         if not pieces:
