@@ -498,6 +498,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"pacing: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a path the user gave cannot be read or written: bad input, one line
+        if getattr(args, "debug", False):
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"pacing: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("pacing: interrupted", file=sys.stderr)
         return 130
