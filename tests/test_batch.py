@@ -446,6 +446,13 @@ def test_one_batch_at_a_time_per_folder(tmp_path, capsys, coarse):
     assert status == 2 and "another pacing batch is writing to this folder" in err
 
 
+def test_a_missing_rider_file_in_a_sweep_is_one_error_case_per_point(tmp_path, coarse):
+    m = expand({"product": [{"courses": [str(coarse)], "riders": ["gone.toml"], "methods": ["nlp"],
+                             "sweep": {"cp_w": [400, 410]}}]}, tmp_path / "m.toml")
+    assert [c.rider_label for c in m.cases] == ["gone.toml[cp_w=400]", "gone.toml[cp_w=410]"]
+    assert all("rider file not found" in c.error for c in m.cases) and m.cases[0].id != m.cases[1].id
+
+
 def test_expand_in_memory_reports_course_errors_as_cases(tmp_path):
     m = expand({"case": [{"course": "nowhere.csv", "rider": "ecmi2009", "method": "constant"}]},
                tmp_path / "m.toml")

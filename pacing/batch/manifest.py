@@ -282,11 +282,11 @@ def snake(axes: list[list]) -> list[tuple]:
 
 def _apply_sweep(label, params, error, point):
     """The rider of one sweep point: its fields, its name and whether it is valid."""
-    if params is None:
-        return label, None, error
+    suffix = ",".join(f"{k}={_fmt(v)}" for k, v in point.items())
+    if params is None:  # named after the point too, so that each point is its own (error) case
+        return (f"{label}[{suffix}]" if point else label), None, error
     params = dict(params, **{k: float(v) for k, v in point.items()})
     if point:
-        suffix = ",".join(f"{k}={_fmt(v)}" for k, v in point.items())
         params["name"] = f"{params['name']}[{suffix}]"
     try:
         Rider(**params)
