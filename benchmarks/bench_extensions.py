@@ -12,14 +12,11 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from _report import ROOT, write_section  # benchmarks/ is sys.path[0] when run as a script
 
-from _report import write_section  # noqa: E402
-
-from pacing import load_rider, read_course  # noqa: E402
-from pacing.model import Model  # noqa: E402
-from pacing.solvers.nlp import PacingNLP, Structure, default_ipopt_options  # noqa: E402
+from pacing import load_rider, read_course
+from pacing.model import Model
+from pacing.solvers.nlp import PacingNLP, Structure, default_ipopt_options
 
 COURSE = ROOT.parent / "shared" / "tracks" / "real" / "riderman-itt-17km-course.gpx"
 RIDER = ROOT / "tracks" / "riders" / "amateur-75kg-cp250.toml"

@@ -13,22 +13,22 @@ to 100 km/h").  Climb grades are ``alpha * g**gamma`` of a base profile
 gamma are the three unknowns fitted to the three timings with
 ``scipy.optimize.least_squares``.
 
-Run from the repository root: ``python tracks/make_ecmi2009_proxy.py``.
-The output is deterministic (seed 2009); the test suite checks the timings.
+Run from the repository root with the package installed (``make venv``):
+``.venv/bin/python tracks/make_ecmi2009_proxy.py``.
+The output is deterministic (seed 2009) up to the last printed digit of a
+coordinate (1e-6 m: the fit's last bits can differ between runs); the test
+suite checks the timings.
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without install
-
-from pacing.course import Course  # noqa: E402
-from pacing.rider import PRESETS  # noqa: E402
-from pacing.simulate import simulate  # noqa: E402
+from pacing.course import Course
+from pacing.rider import PRESETS
+from pacing.simulate import simulate
 
 SEED = 2009
 N_SEGMENTS = 1000
