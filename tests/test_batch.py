@@ -435,6 +435,24 @@ def test_a_worker_that_dies_costs_one_case(tmp_path):
     assert {r["status"] for r in rows(tmp_path / "out" / "results.csv")} == {"ok"}
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs /proc to find the worker processes")
+def test_workers_do_not_outlive_a_driver_killed_with_sigkill(tmp_path):
+    manifest = kill_manifest(tmp_path)
+    proc = start_batch(manifest, tmp_path / "out", "--jobs", "2")
+    wait_for_cases(tmp_path / "out", 1, proc)
+    children = _children(proc.pid)
+    proc.kill()
+    proc.communicate()
+    deadline = time.monotonic() + 30
+    while any(Path(f"/proc/{p}").exists() for p in children) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in children if Path(f"/proc/{p}").exists()]
+    rerun = start_batch(manifest, tmp_path / "out", "--jobs", "2")  # the lock died with the driver
+    assert rerun.wait(timeout=120) == 0
+    assert_consistent(tmp_path / "out", 12)
+
+
 def test_one_batch_at_a_time_per_folder(tmp_path, capsys, coarse):
     import fcntl
 

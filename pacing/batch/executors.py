@@ -13,7 +13,8 @@ and each warm-starts from the one before.  A worker that dies (a crash in
 a native library, the OOM killer) costs the case it was solving, which
 becomes an error row; the rest of its chunk goes back to the queue and a
 new worker is started.  Workers ignore SIGINT, so Ctrl-C in a terminal
-reaches only the driver, which stops them.
+reaches only the driver, which stops them; an idle worker whose driver was
+killed outright (SIGKILL) exits within a second instead of lingering.
 
 `DaskExecutor` submits each chunk as a chain of tasks, each case a task
 that depends on the one before it (its warm start), so the scheduler keeps
@@ -26,6 +27,7 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
+import queue
 import signal
 from contextlib import contextmanager
 from multiprocessing import connection as mp_connection
@@ -58,10 +60,15 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, old)
 
 
-def _worker_main(inbox, conn, reuse: bool) -> None:
+def _worker_main(inbox, conn, reuse: bool, driver: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     while True:
-        item = inbox.get()
+        try:
+            item = inbox.get(timeout=1.0)
+        except queue.Empty:
+            if os.getppid() != driver:  # the driver was killed (SIGKILL): do not linger
+                break
+            continue
         if item is None:
             break
         index, course, items = item
@@ -113,7 +120,7 @@ class ProcessExecutor:
     def _start(self, slot: int) -> None:
         inbox = self._ctx.Queue()
         reader, writer = self._ctx.Pipe(duplex=False)
-        proc = self._ctx.Process(target=_worker_main, args=(inbox, writer, self.reuse),
+        proc = self._ctx.Process(target=_worker_main, args=(inbox, writer, self.reuse, os.getpid()),
                                  name=f"pacing-batch-{slot}", daemon=True)
         with _sigint_ignored():
             proc.start()
