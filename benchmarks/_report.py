@@ -7,6 +7,7 @@ its own section (appending it the first time) and leaves the others alone.
 from __future__ import annotations
 
 import datetime as _dt
+import fcntl
 import os
 import platform
 import re
@@ -46,14 +47,17 @@ def write_section(name: str, title: str, command: str, body: str) -> None:
     block = (f"<!-- begin {name} -->\n## {title}\n\n"
              f"Command: `{command}`  \nMachine: {machine()}  \nDate: {stamp}\n\n"
              f"{body.strip()}\n<!-- end {name} -->")
-    text = DOC.read_text() if DOC.exists() else HEADER
-    pattern = re.compile(rf"<!-- begin {re.escape(name)} -->.*?<!-- end {re.escape(name)} -->", re.S)
-    if pattern.search(text):
-        text = pattern.sub(lambda _m: block, text)
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
     DOC.parent.mkdir(parents=True, exist_ok=True)
-    tmp = DOC.with_suffix(".md.tmp")
-    tmp.write_text(text)
-    tmp.replace(DOC)
+    # one writer at a time: two benchmarks finishing together must not drop each other's section
+    with open(DOC.with_suffix(".md.lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        text = DOC.read_text() if DOC.exists() else HEADER
+        pattern = re.compile(rf"<!-- begin {re.escape(name)} -->.*?<!-- end {re.escape(name)} -->", re.S)
+        if pattern.search(text):
+            text = pattern.sub(lambda _m: block, text)
+        else:
+            text = text.rstrip() + "\n\n" + block + "\n"
+        tmp = DOC.with_suffix(".md.tmp")
+        tmp.write_text(text)
+        tmp.replace(DOC)
     print(f"wrote section {name!r} of {DOC.relative_to(ROOT)}", file=sys.stderr)
