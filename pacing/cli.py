@@ -228,7 +228,8 @@ def print_summary(summary: dict, as_json: bool) -> None:
         return
     lines = [
         f"course      {summary['course']} ({summary['segments']} segments, {summary['distance_m'] / 1000:.2f} km)",
-        f"rider       {summary['rider']}",
+        f"rider       {summary['rider']}" + (f"; model {summary['model']}" if summary.get("model", "report") != "report"
+                                             else ""),
         f"method      {summary['method']}: {summary['message']}",
         f"time        {summary['time_hms']} ({summary['time_s']:.1f} s)",
         f"avg speed   {summary['avg_speed_kmh']:.2f} km/h (max {summary['max_speed_kmh']:.1f} km/h)",
