@@ -33,7 +33,7 @@ from contextlib import contextmanager
 from multiprocessing import connection as mp_connection
 
 from ..errors import InputError
-from .worker import error_output, pacing_version, run_case, run_chunk
+from .worker import error_output, pacing_version, resolve_warm, run_case, run_chunk
 
 POLL_S = 0.2
 
@@ -275,12 +275,7 @@ class DaskExecutor:
             course_future = scattered[id(course)]
             previous = (None, None)
             for job, warm in items:
-                if warm == "previous":
-                    warm_job, warm_out = previous
-                elif warm is None:
-                    warm_job, warm_out = None, None
-                else:
-                    warm_job, warm_out = warm
+                warm_job, warm_out = resolve_warm(warm, previous)
                 future = client.submit(run_case, job, course_future, self.reuse, warm_job, warm_out, pure=False,
                                        key=f"pacing-case-{job['id']}-{os.urandom(4).hex()}")
                 self.futures[future.key] = future

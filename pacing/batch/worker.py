@@ -128,6 +128,15 @@ def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def resolve_warm(warm, previous):
+    """The ``(warm_job, warm_out)`` a chunk item starts from (see `run_chunk`)."""
+    if warm == "previous":
+        return previous
+    if warm is None:
+        return None, None
+    return warm
+
+
 def run_chunk(items: list, course, reuse: bool, emit) -> None:
     """Run the jobs of one chunk in order, calling ``emit(output)`` after each.
 
@@ -137,12 +146,7 @@ def run_chunk(items: list, course, reuse: bool, emit) -> None:
     """
     previous = (None, None)
     for job, warm in items:
-        if warm == "previous":
-            warm_job, warm_out = previous
-        elif warm is None:
-            warm_job, warm_out = None, None
-        else:
-            warm_job, warm_out = warm
+        warm_job, warm_out = resolve_warm(warm, previous)
         out = run_case(job, course, reuse, warm_job, warm_out)
         emit(out)
         previous = (job, out)
