@@ -155,11 +155,11 @@ def initial_guess(course, rider, power_w: float, model: Model) -> Result:
     start is good enough for IPOPT.
     """
     try:
-        return simulate(course, rider, power_w, model=model)
+        return simulate(course, rider, power_w, model=model, method="constant")
     except InputError:
         if not model.inertia:
             raise
-        return simulate(course, rider, power_w, model=model.replace(inertia=False))
+        return simulate(course, rider, power_w, model=model.replace(inertia=False), method="constant")
 
 
 def default_ipopt_options(tol: float = 1e-8) -> dict:
@@ -278,7 +278,8 @@ class PacingNLP:
             checked, feasible = warm, False
             status_text += f"; plan failed the re-check by simulate: {exc}"
         success = converged and feasible
-        extras["certified_global"] = bool(success and model.is_report)  # convex in segment times: docs/model.md
+        # convex in segment times (docs/model.md): certified at IPOPT's full tolerance, not an "acceptable" stop
+        extras["certified_global"] = bool(success and model.is_report and status_text == "Solve_Succeeded")
         if success and sensitivities:
             extras["sensitivities"] = self._sensitivities(sol, params, theta)
         return Result(course=course, rider=rider, power_w=checked.power_w, speed_ms=checked.speed_ms,
