@@ -25,6 +25,7 @@ import gzip
 import io as _io
 import math
 import re
+import tomllib
 import zlib
 from pathlib import Path
 
@@ -258,3 +259,19 @@ def read_course(path: str | Path, *, segment_length_m: float | None = None, smoo
     x, y, z, report = cleaning.clean_points(course.x_m, course.y_m, course.z_m, name=str(path), **options)
     return Course(x, y, z, name=course.name, slope_method=course.slope_method,
                   meta={**course.meta, "cleaning": report})
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """A TOML file as a dict; every failure is one InputError naming the file and `what` it should be."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, not a {what}") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a valid TOML {what} ({exc})") from None

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -126,18 +125,10 @@ class Rider:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Rider":
         """Read a rider TOML file whose keys are the field names."""
+        from .io import read_toml
+
         path = Path(path)
-        try:
-            with path.open("rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise InputError(f"{path}: rider file not found") from None
-        except IsADirectoryError:
-            raise InputError(f"{path}: is a folder, not a rider file") from None
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise InputError(f"{path}: not a valid TOML rider file ({exc})") from None
+        data = read_toml(path, "rider file")
         return cls.from_dict(data, source=str(path))
 
 

@@ -45,11 +45,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from ..errors import InputError
+from ..io import read_toml
 from ..rider import PRESETS, Rider
 
 #: Numeric rider fields a manifest may set or sweep.
@@ -137,17 +137,7 @@ def load_manifest(path: str | Path) -> Manifest:
         shape is wrong.
     """
     path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"{path}: manifest not found") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a folder, not a manifest") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a valid TOML manifest ({exc})") from None
+    data = read_toml(path, "manifest")
     return expand(data, path)
 
 
