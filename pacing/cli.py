@@ -130,7 +130,8 @@ def get_parser() -> argparse.ArgumentParser:
         g.add_argument("--p-down", type=float, default=None, help="initial power on descents Pd [W]")
         g.add_argument("--p-init", type=float, default=None, help="initial power elsewhere [W]")
         g = p.add_argument_group("nlp (CasADi + IPOPT)")
-        g.add_argument("--warm-start", default="constant", choices=["constant", "heuristic"])
+        g.add_argument("--warm-start", default="constant", choices=["constant", "heuristic"],
+                       help="initial guess: the best constant power (default) or a run of the heuristic")
         g.add_argument("--tol", type=float, default=1e-8, help="IPOPT tolerance (default 1e-8)")
         g.add_argument("--max-iter", type=int, default=None, metavar="N",
                        help="IPOPT iteration limit (default 3000); a solve that hits it fails with exit status 1")

@@ -15,6 +15,19 @@ from ..errors import InputError, SolveError
 from ..simulate import simulate
 
 
+def best_power(course, rider, *, model=None, xtol_w: float = 1e-10) -> float:
+    """The highest constant power [W] whose maximum exertion is at most 1.
+
+    Brent's method on ``max E(P) - 1`` between the critical power (which
+    never exhausts, E = 0) and just below Pm, to `xtol_w` [W].
+    """
+    f = lambda p: simulate(course, rider, p, model=model).max_exertion - 1.0  # noqa: E731
+    hi = rider.pmax_w * (1 - 1e-9)
+    if f(hi) <= 0:
+        return hi
+    return float(brentq(f, rider.cp_w, hi, xtol=xtol_w, rtol=1e-14))
+
+
 def solve(course, rider, *, power_w: float | None = None, best: bool = False, model=None, **_ignored):
     """Ride at one power throughout.
 
@@ -30,12 +43,7 @@ def solve(course, rider, *, power_w: float | None = None, best: bool = False, mo
     """
     t0 = time.perf_counter()
     if best:
-        f = lambda p: simulate(course, rider, p, model=model).max_exertion - 1.0  # noqa: E731
-        hi = rider.pmax_w * (1 - 1e-9)
-        if f(hi) <= 0:
-            power_w = hi
-        else:
-            power_w = brentq(f, rider.cp_w, hi, xtol=1e-10, rtol=1e-14)
+        power_w = best_power(course, rider, model=model)
     elif power_w is None:
         power_w = rider.cp_w
     if not power_w > 0:

@@ -146,33 +146,59 @@ def make_segment(structure: Structure):
     return segment
 
 
-def initial_guess(course, rider, power_w: float, model: Model) -> Result:
-    """Constant power simulated under `model`, or without inertia where that fails.
+def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: float | None = None) -> Result:
+    """The best constant power (`constant.best_power`, to 0.5 W), simulated under `model`.
 
-    With inertia, one mean-speed step cannot carry a high entry speed up a
-    long steep segment at constant power (the speed would change sign
-    within the step); the optimum avoids such states, so a steady-speed
-    start is good enough for IPOPT.
+    The plan that just exhausts the rider at the finish spreads exertion
+    over the course as the optimum does, unlike critical power (E = 0
+    throughout): IPOPT needs fewer iterations from it (22 instead of 26 on
+    the proxy; with every extension on the riderman course at 10 m, 55
+    instead of 94).  The search runs without inertia (vectorised, and the
+    guess need not be exact).  With inertia, one mean-speed step cannot
+    carry a high entry speed up a long steep segment at constant power (the
+    speed would change sign within the step); the optimum avoids such
+    states, so a steady-speed start is good enough for IPOPT.
     """
+    from .constant import best_power
+
+    steady = model.replace(inertia=False)
+    p_max_w = DEFAULT_PMAX_FRACTION * rider.pmax_w if p_max_w is None else p_max_w
     try:
-        return simulate(course, rider, power_w, model=model, method="constant")
+        power_w = best_power(course, rider, model=steady, xtol_w=0.5)
+    except (InputError, ValueError):  # no sign change or a failed simulation: critical power
+        power_w = rider.cp_w
+    power_w = min(max(power_w, rider.cp_w, p_min_w), p_max_w)
+    try:
+        guess = simulate(course, rider, power_w, model=model, method="constant")
     except InputError:
         if not model.inertia:
             raise
-        return simulate(course, rider, power_w, model=model.replace(inertia=False), method="constant")
+        guess = simulate(course, rider, power_w, model=steady, method="constant")
+    return guess
 
 
 def default_ipopt_options(tol: float = 1e-8) -> dict:
     """IPOPT options: tight feasibility so that the re-check by simulate holds.
 
-    MUMPS with the AMD ordering (``mumps_pivot_order`` 0): the KKT matrix
-    of a chain of segments is banded, and AMD finds its fill-free order
-    cheaper than MUMPS's automatic choice (12 % less CPU per solve at 10,000
-    segments, the same iterates).
+    * ``mu_strategy`` adaptive with ``adaptive_mu_globalization``
+      never-monotone-mode: from the best-constant guess (`initial_guess`)
+      the default globalisation falls back to monotone mode on the
+      non-convex extensions and crawls (209 instead of 57 iterations on the
+      riderman course with every extension on, at 10 m); over the real
+      courses, riders and models of ``benchmarks/bench_robustness.py`` it
+      needs fewer iterations nearly everywhere and never fails.
+    * ``min_refinement_steps`` 0: IPOPT still checks each linear solve's
+      residual and refines when it is too large, but skips the refinement
+      step it otherwise always takes (15 % of the proxy's solve time).
+    * MUMPS with the AMD ordering (``mumps_pivot_order`` 0): the KKT matrix
+      of a chain of segments is banded, and AMD finds its fill-free order
+      cheaper than MUMPS's automatic choice (12 % less CPU per solve at
+      10,000 segments, the same iterates).
     """
     return {"tol": tol, "constr_viol_tol": 1e-10, "compl_inf_tol": 1e-9, "bound_relax_factor": 0.0,
-            "print_level": 0, "sb": "yes", "max_iter": 3000, "mu_strategy": "adaptive", "linear_solver": "mumps",
-            "mumps_pivot_order": 0}
+            "print_level": 0, "sb": "yes", "max_iter": 3000, "mu_strategy": "adaptive",
+            "adaptive_mu_globalization": "never-monotone-mode", "min_refinement_steps": 0,
+            "linear_solver": "mumps", "mumps_pivot_order": 0}
 
 
 class PacingNLP:
@@ -217,7 +243,7 @@ class PacingNLP:
         if not 0 <= p_min_w < p_max_w < rider.pmax_w:
             raise InputError(f"need 0 <= p_min_w < p_max_w < Pm, got {p_min_w:g}, {p_max_w:g}, Pm={rider.pmax_w:g}")
         if warm is None:
-            warm = initial_guess(course, rider, min(max(rider.cp_w, p_min_w), p_max_w), model)
+            warm = initial_guess(course, rider, model, p_min_w, p_max_w)
         inputs = segment_inputs(course, rider, model)
         # ---- parameters ------------------------------------------------
         ps = rider.cp_w
@@ -240,8 +266,12 @@ class PacingNLP:
             "speed": (speed_lb / SPEED_SCALE_MS * ones, speed_ub / SPEED_SCALE_MS,
                       np.minimum(warm_speed, speed_ub) / SPEED_SCALE_MS),
             "exertion": (0 * ones, ones, np.clip(warm.exertion, 0.0, 1.0)),
-            "surplus": (0 * ones, inf * ones, np.maximum(warm.power_w - rider.cp_w, 0.0) / ps),
-            "deficit": (0 * ones, inf * ones, np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
+            # an optimum has a = max(P - CP, 0) and b = max(CP - P, 0): these bounds keep it, and
+            # keep IPOPT from wandering where both grow together
+            "surplus": (0 * ones, max(p_max_w - rider.cp_w, 0.0) / ps * ones,
+                        np.maximum(warm.power_w - rider.cp_w, 0.0) / ps),
+            "deficit": (0 * ones, max(rider.cp_w - p_min_w, 0.0) / ps * ones,
+                        np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
             "brake": (0 * ones, inf * ones, warm.series.get("brake_n", 0 * ones) / mg),
         }
         columns["end_speed"] = columns["speed"]
@@ -320,8 +350,8 @@ def solve(course, rider, *, model: Model | None = None, warm_start="constant", t
     model : Model, optional
         Physics and fatigue options (default: the report's model).
     warm_start : {"constant", "heuristic"} or Result
-        Initial guess: constant critical power, a run of the report's
-        heuristic (with `heuristic_options`), or any `Result`.
+        Initial guess: the best constant power (`initial_guess`), a run of
+        the report's heuristic (with `heuristic_options`), or any `Result`.
     tol : float
         IPOPT's ``tol``.
     p_min_w, p_max_w : float
