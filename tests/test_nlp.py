@@ -135,6 +135,44 @@ def test_build_once_solve_many():
     assert nlp.get_problem(120) is problem
 
 
+def test_blocked_callbacks_equal_the_plain_map():
+    """The flat SX blocks of `staged._mapped` give the same callbacks as one call per segment."""
+    from pacing.solvers.staged import StagedNLP
+
+    n = 70  # two blocks of 32 and a rest of 6
+    course = truncated(read_course(PROXY), n)
+    rider = get_preset("ecmi2009")
+    structure = nlp.Structure(inertia=True, wbal=True, brake=True, wind=True)
+    seg = nlp.make_segment(structure)
+    k, m = len(structure.variables), structure.n_constraints
+    shape = dict(k=k, m=m, nq=len(nlp.SEGMENT_PARAMETERS), ntheta=len(nlp.SCALARS))
+    blocked, plain = StagedNLP(seg, n, block=32, **shape), StagedNLP(seg, n, block=1, **shape)
+    rng = np.random.default_rng(7)
+    x = rng.uniform(0.5, 1.5, k * n)
+    q = rng.uniform(0.01, 1.0, (n, shape["nq"])) + course.distance_m[:, None] * [1, 0, 0, 0, 0]
+    theta = np.array([80, 0.004, 0.3, 9.81, 1000, 400, 12000, 0.98, 1.4, 400, 5000.0])
+    p = blocked.pack_parameters(q, theta, np.full(k, 0.5))
+    lam = rng.normal(size=m * n)
+    calls = {"nlp_f": [x, p], "nlp_g": [x, p], "nlp_grad_f": [x, p], "nlp_jac_g": [x, p],
+             "nlp_hess_l": [x, p, 1.0, lam]}
+    for name, args in calls.items():
+        a, b = blocked.solver.get_function(name).call(args), plain.solver.get_function(name).call(args)
+        assert len(a) == len(b) > 0
+        for u, v in zip(a, b):
+            assert u.sparsity() == v.sparsity(), name
+            np.testing.assert_allclose(u.full(), v.full(), rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_initial_guess_is_the_best_constant_power(proxy_case):
+    """The default start: the highest constant power the rider holds to the finish (to 0.5 W)."""
+    course, rider, res = proxy_case
+    guess = nlp.initial_guess(course, rider, nlp.Model())
+    best = constant.solve(course, rider, best=True)
+    assert abs(guess.power_w[0] - best.extras["constant_power_w"]) <= 0.5
+    assert np.ptp(guess.power_w) == 0 and guess.power_w[0] > rider.cp_w
+    assert res.extras["warm_start"] == "constant"
+
+
 # ---- (b) random starts reach the same time -----------------------------------
 
 def test_five_random_starts_reach_the_same_time(proxy_case):
