@@ -20,7 +20,7 @@ from pacing.solvers.nlp import PacingNLP, Structure, default_ipopt_options
 
 COURSE = ROOT.parent / "shared" / "tracks" / "real" / "riderman-itt-17km-course.gpx"
 RIDER = ROOT / "tracks" / "riders" / "amateur-75kg-cp250.toml"
-LENGTHS_M = (10, 20, 50, 100, 150, 200)
+LENGTHS_M = (10, 15, *range(20, 201, 10))
 REPEATS = 3
 
 
@@ -32,6 +32,7 @@ def main() -> int:
     model = Model.realistic()
     rows = ["| segment length | segments | build [s] | solve [s] | total [s] | iterations | success | time |",
             "|---|---|---|---|---|---|---|---|"]
+    summary = []
     for length in LENGTHS_M:
         course = read_course(COURSE, segment_length_m=length)
         best = None
@@ -48,10 +49,17 @@ def main() -> int:
                 f"{result.success} | {result.summary()['time_hms']} |")
         print(line, flush=True)
         rows.append(line)
+        summary.append((length, total, result.success))
+    worst = max(summary, key=lambda r: r[1])
+    converged = all(ok for _, _, ok in summary)
+    verdict = (f"Target (issue 6, item 7): under 2 s build included and converged at every length from 10 m to "
+               f"200 m.  Converged at all {len(summary)} lengths: {'yes' if converged else 'NO'}; slowest "
+               f"{worst[1]:.2f} s at {worst[0]} m: {'met' if converged and worst[1] < 2.0 else 'NOT met'}.")
+    print(verdict)
     body = ("Riderman ITT course (17.2 km), `Model.realistic()` (inertia with a standing start, W'bal, "
             "efficiency 0.976, air density from altitude, cornering limit with grip 0.6), rider "
             "`tracks/riders/amateur-75kg-cp250.toml`; a fresh build at each length, best of "
-            f"{REPEATS}.\n\n" + "\n".join(rows))
+            f"{REPEATS}.\n\n" + verdict + "\n\n" + "\n".join(rows))
     write_section("extensions", "Every extension on: the riderman course", "python benchmarks/bench_extensions.py",
                   body)
     return 0
