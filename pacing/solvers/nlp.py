@@ -186,7 +186,9 @@ def default_ipopt_options(tol: float = 1e-8) -> dict:
       non-convex extensions and crawls (209 instead of 57 iterations on the
       riderman course with every extension on, at 10 m); over the real
       courses, riders and models of ``benchmarks/bench_robustness.py`` it
-      needs fewer iterations nearly everywhere and never fails.
+      needs fewer iterations nearly everywhere, and it fails only where the
+      inertia step cannot carry a rider up a wall (docs/model.md), as the
+      default globalisation does.
     * ``min_refinement_steps`` 0: IPOPT still checks each linear solve's
       residual and refines when it is too large, but skips the refinement
       step it otherwise always takes (15 % of the proxy's solve time).
