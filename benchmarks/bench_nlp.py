@@ -6,7 +6,7 @@ Run from the repository root (``make bench`` runs every script)::
     python benchmarks/bench_nlp.py --slsqp 50,100,200   # fewer SLSQP sizes
 
 What it measures (rider ``ecmi2009``, default bounds 0 .. 0.95 Pm, IPOPT
-``tol`` 1e-8, warm start constant critical power):
+``tol`` 1e-8, its default initial guess, the best constant power):
 
 1. Solve time against segment count: the proxy (1,000 segments) and the
    proxy resampled (`Course.resample`) to 10,000 and 100,000 segments.
@@ -43,6 +43,7 @@ from _report import ROOT, write_section  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
 from pacing import Course, get_preset, read_course, simulate  # noqa: E402
+from pacing.model import Model  # noqa: E402
 from pacing.solvers import constant, heuristic, nlp  # noqa: E402
 
 #: segment counts and (build repeats, solve repeats) of part 1
@@ -82,7 +83,8 @@ def slsqp_solve(course, rider, ftol=1e-10, maxiter=5000):
     The same variables, scaling (P / CP, v / 10 m/s, E), bounds
     (0 <= P <= 0.95 Pm, v >= 0.1 m/s, 0 <= E <= 1), constraints (power
     balance, exertion inequality), objective (T over the start's time) and
-    start (constant critical power) as `pacing.solvers.nlp`; Jacobians
+    start (`nlp.initial_guess`, the best constant power) as
+    `pacing.solvers.nlp`; Jacobians
     analytic and dense, as SLSQP wants them.
     """
     d, s = course.distance_m, course.slope
@@ -91,7 +93,7 @@ def slsqp_solve(course, rider, ftol=1e-10, maxiter=5000):
     b = rider.mass_kg * rider.g_ms2 * (rider.crr + s)
     pm, p0, awc = rider.pmax_w, rider.cp_w, rider.awc_j
     ps, vs = p0, 10.0
-    start = simulate(course, rider, p0)
+    start = nlp.initial_guess(course, rider, Model())
     t_scale = start.total_time_s
     idx = np.arange(n)
 
@@ -327,7 +329,8 @@ def main(argv=None) -> int:
     tlines = ["| target | measured | |", "|---|---|---|"] + [f"| {a} | {b} | {yes(c)} |" for a, b, c in targets]
 
     body = f"""
-Rider `ecmi2009`, bounds 0 .. 0.95 Pm, IPOPT (MUMPS) `tol` 1e-8, warm start constant critical power.
+Rider `ecmi2009`, bounds 0 .. 0.95 Pm, IPOPT (MUMPS) `tol` 1e-8 with the
+default options (`nlp.default_ipopt_options`), from the default initial guess (the best constant power).
 "Solve" is `PacingNLP.solve`: IPOPT plus the re-check of the plan by `simulate` and the
 sensitivities; "build" is `PacingNLP(n).build_time_s`, the symbolic problem and the IPOPT
 instance.  Best of several repeats (build x {', '.join(f"{b}" for b, _ in sizes.values())}, solve x
@@ -376,7 +379,7 @@ The NLP's sparse, chain-structured KKT system costs about O(n) per iteration.
 ### Build once, solve many
 
 A sweep of riders (critical power 380-480 W, mass 70-90 kg, W' 10-20 kJ, seeded) on the proxy
-(and resampled to 10,000 segments), each solved from constant power without sensitivities: with
+(and resampled to 10,000 segments), each solved from its default initial guess without sensitivities: with
 the cached problem of `nlp.get_problem(n)` against a new `PacingNLP` per solve.  Same times from
 both: {"yes" if same_all else "NO"}.
 

@@ -152,7 +152,7 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
     The plan that just exhausts the rider at the finish spreads exertion
     over the course as the optimum does, unlike critical power (E = 0
     throughout): IPOPT needs fewer iterations from it (22 instead of 26 on
-    the proxy; with every extension on the riderman course at 10 m, 55
+    the proxy; with every extension on the riderman course at 10 m, 57
     instead of 94).  The search runs without inertia (vectorised, and the
     guess need not be exact).  With inertia, one mean-speed step cannot
     carry a high entry speed up a long steep segment at constant power (the
