@@ -135,21 +135,20 @@ def test_build_once_solve_many():
     assert nlp.get_problem(120) is problem
 
 
-def test_blocked_callbacks_equal_the_plain_map():
-    """The flat SX blocks of `staged._mapped` give the same callbacks as one call per segment."""
+@pytest.mark.parametrize("structure", [nlp.Structure(*flags) for flags in np.ndindex(2, 2, 2, 2)], ids=str)
+def test_blocked_callbacks_equal_the_plain_map(structure):
+    """The flat SX blocks of `staged._mapped` give the same callbacks as one map call per segment."""
     from pacing.solvers.staged import StagedNLP
 
-    n = 70  # two blocks of 32 and a rest of 6
-    course = truncated(read_course(PROXY), n)
-    rider = get_preset("ecmi2009")
-    structure = nlp.Structure(inertia=True, wbal=True, brake=True, wind=True)
+    n = 70  # two blocks of 32 and a rest of 6; block=n+1 is the plain Function.map over all n
     seg = nlp.make_segment(structure)
     k, m = len(structure.variables), structure.n_constraints
     shape = dict(k=k, m=m, nq=len(nlp.SEGMENT_PARAMETERS), ntheta=len(nlp.SCALARS))
-    blocked, plain = StagedNLP(seg, n, block=32, **shape), StagedNLP(seg, n, block=1, **shape)
+    blocked, plain = StagedNLP(seg, n, block=32, **shape), StagedNLP(seg, n, block=n + 1, **shape)
     rng = np.random.default_rng(7)
     x = rng.uniform(0.5, 1.5, k * n)
-    q = rng.uniform(0.01, 1.0, (n, shape["nq"])) + course.distance_m[:, None] * [1, 0, 0, 0, 0]
+    q = np.column_stack([rng.uniform(5, 50, n), rng.uniform(-0.1, 0.1, n), rng.uniform(1.0, 1.2, n),
+                         rng.normal(size=n), rng.normal(size=n)])
     theta = np.array([80, 0.004, 0.3, 9.81, 1000, 400, 12000, 0.98, 1.4, 400, 5000.0])
     p = blocked.pack_parameters(q, theta, np.full(k, 0.5))
     lam = rng.normal(size=m * n)
@@ -161,16 +160,26 @@ def test_blocked_callbacks_equal_the_plain_map():
         for u, v in zip(a, b):
             assert u.sparsity() == v.sparsity(), name
             np.testing.assert_allclose(u.full(), v.full(), rtol=1e-12, atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(blocked.dlag_dtheta(x, p, 1.0, lam).full(), plain.dlag_dtheta(x, p, 1.0, lam).full(),
+                               rtol=1e-12, atol=1e-12)
 
 
-def test_initial_guess_is_the_best_constant_power(proxy_case):
-    """The default start: the highest constant power the rider holds to the finish (to 0.5 W)."""
-    course, rider, res = proxy_case
-    guess = nlp.initial_guess(course, rider, nlp.Model())
-    best = constant.solve(course, rider, best=True)
-    assert abs(guess.power_w[0] - best.extras["constant_power_w"]) <= 0.5
+@pytest.mark.parametrize("fatigue", ["cp3", "wbal"])
+def test_initial_guess_is_the_best_constant_power(fatigue):
+    """The default start: the highest constant power the rider holds to the finish (to 0.5 W), within the bounds."""
+    course, rider = read_course(PROXY), get_preset("ecmi2009")
+    model = nlp.Model(fatigue=fatigue)
+    guess = nlp.initial_guess(course, rider, model)
+    best = constant.solve(course, rider, best=True, model=model)
     assert np.ptp(guess.power_w) == 0 and guess.power_w[0] > rider.cp_w
-    assert res.extras["warm_start"] == "constant"
+    assert abs(guess.power_w[0] - best.extras["constant_power_w"]) <= 0.5
+    assert guess.max_exertion == pytest.approx(1.0, abs=0.01)
+    # clipped into the power bounds
+    assert nlp.initial_guess(course, rider, model, p_max_w=rider.cp_w - 10).power_w[0] == rider.cp_w - 10
+    assert nlp.initial_guess(course, rider, model, p_min_w=1100.0, p_max_w=1150.0).power_w[0] == 1100.0
+    # with inertia the search runs on the steady model and the guess is simulated with inertia
+    inertia = nlp.initial_guess(course, rider, model.replace(inertia=True))
+    assert inertia.power_w[0] == guess.power_w[0] and "end_speed_ms" in inertia.series
 
 
 # ---- (b) random starts reach the same time -----------------------------------
@@ -308,11 +317,16 @@ def test_exertion_is_not_convex_in_power_or_speed():
 
 # ---- (f) sensitivities against finite differences -----------------------------
 
-@pytest.mark.parametrize("track, who", [(PROXY, "ecmi2009"), ("riderman-itt-17km-course.gpx", "amateur")])
-def test_sensitivities_match_central_differences(track, who):
+@pytest.mark.parametrize("track, who, fatigue", [(PROXY, "ecmi2009", "cp3"),
+                                                 ("riderman-itt-17km-course.gpx", "amateur", "cp3"),
+                                                 (PROXY, "ecmi2009", "wbal")])
+def test_sensitivities_match_central_differences(track, who, fatigue):
+    # W'bal too: its surplus/deficit variables must not carry rider-dependent bounds that the
+    # envelope theorem (multipliers of the constraints only) would miss
     course = load_course(("tracks", track.name) if isinstance(track, Path) else ("shared", track))
     rider = get_preset("ecmi2009") if who == "ecmi2009" else AMATEUR
-    ref = nlp.solve(course, rider)
+    model = nlp.Model(fatigue=fatigue)
+    ref = nlp.solve(course, rider, model=model)
     sens = ref.extras["sensitivities"]
     assert set(sens) == {key for key, _, _ in nlp.SENSITIVITIES}
     for key, field, step in nlp.SENSITIVITIES:
@@ -320,8 +334,10 @@ def test_sensitivities_match_central_differences(track, who):
         # difference is off by 0.3 %), at +-50 J the O(h^2) error is below 1e-5
         h = 0.05 * abs(step)
         value = getattr(rider, field)
-        up = nlp.solve(course, rider.replace(**{field: value + h}), warm_start=ref, sensitivities=False)
-        down = nlp.solve(course, rider.replace(**{field: value - h}), warm_start=ref, sensitivities=False)
+        up = nlp.solve(course, rider.replace(**{field: value + h}), model=model, warm_start=ref,
+                       sensitivities=False)
+        down = nlp.solve(course, rider.replace(**{field: value - h}), model=model, warm_start=ref,
+                         sensitivities=False)
         assert up.success and down.success
         fd = -(up.total_time_s - down.total_time_s) / (2 * h) * step
         # warm-started re-solves agree to ~1e-7 s, so over 2h the noise is ~1e-5 relative

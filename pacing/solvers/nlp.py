@@ -151,10 +151,14 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
 
     The plan that just exhausts the rider at the finish spreads exertion
     over the course as the optimum does, unlike critical power (E = 0
-    throughout): IPOPT needs fewer iterations from it (22 instead of 26 on
-    the proxy; with every extension on the riderman course at 10 m, 57
-    instead of 94).  The search runs without inertia (vectorised, and the
-    guess need not be exact).  With inertia, one mean-speed step cannot
+    throughout): IPOPT usually needs fewer iterations from it (22 instead
+    of 26 on the proxy; with every extension on the riderman course at
+    10 m, 60 instead of 98), not always.  Under the report's model the
+    optimum is the same from any start; under the non-convex extensions the
+    start decides which local optimum IPOPT finds, and neither start finds
+    the better one everywhere (``benchmarks/bench_robustness.py`` compares
+    them).  The search runs without inertia (vectorised, and the guess
+    need not be exact).  With inertia, one mean-speed step cannot
     carry a high entry speed up a long steep segment at constant power (the
     speed would change sign within the step); the optimum avoids such
     states, so a steady-speed start is good enough for IPOPT.
@@ -163,11 +167,7 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
 
     steady = model.replace(inertia=False)
     p_max_w = DEFAULT_PMAX_FRACTION * rider.pmax_w if p_max_w is None else p_max_w
-    try:
-        power_w = best_power(course, rider, model=steady, xtol_w=0.5)
-    except (InputError, ValueError):  # no sign change or a failed simulation: critical power
-        power_w = rider.cp_w
-    power_w = min(max(power_w, rider.cp_w, p_min_w), p_max_w)
+    power_w = min(max(best_power(course, rider, model=steady, xtol_w=0.5), p_min_w), p_max_w)
     try:
         guess = simulate(course, rider, power_w, model=model, method="constant")
     except InputError:
@@ -183,7 +183,7 @@ def default_ipopt_options(tol: float = 1e-8) -> dict:
     * ``mu_strategy`` adaptive with ``adaptive_mu_globalization``
       never-monotone-mode: from the best-constant guess (`initial_guess`)
       the default globalisation falls back to monotone mode on the
-      non-convex extensions and crawls (209 instead of 57 iterations on the
+      non-convex extensions and crawls (203 instead of 60 iterations on the
       riderman course with every extension on, at 10 m); over the real
       courses, riders and models of ``benchmarks/bench_robustness.py`` it
       needs fewer iterations nearly everywhere, and it fails only where the
@@ -268,12 +268,8 @@ class PacingNLP:
             "speed": (speed_lb / SPEED_SCALE_MS * ones, speed_ub / SPEED_SCALE_MS,
                       np.minimum(warm_speed, speed_ub) / SPEED_SCALE_MS),
             "exertion": (0 * ones, ones, np.clip(warm.exertion, 0.0, 1.0)),
-            # an optimum has a = max(P - CP, 0) and b = max(CP - P, 0): these bounds keep it, and
-            # keep IPOPT from wandering where both grow together
-            "surplus": (0 * ones, max(p_max_w - rider.cp_w, 0.0) / ps * ones,
-                        np.maximum(warm.power_w - rider.cp_w, 0.0) / ps),
-            "deficit": (0 * ones, max(rider.cp_w - p_min_w, 0.0) / ps * ones,
-                        np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
+            "surplus": (0 * ones, inf * ones, np.maximum(warm.power_w - rider.cp_w, 0.0) / ps),
+            "deficit": (0 * ones, inf * ones, np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
             "brake": (0 * ones, inf * ones, warm.series.get("brake_n", 0 * ones) / mg),
         }
         columns["end_speed"] = columns["speed"]

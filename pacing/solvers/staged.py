@@ -40,7 +40,13 @@ def _pattern(rows, cols, shape):
     return pattern, index
 
 
-def _mapped(fun: ca.Function, n: int, shared=(), block: int = 32):
+#: Segments per flat SX block (see `_mapped`).  On the proxy, 32-segment blocks and an objective
+#: of its own (instead of sharing the constraints' function) cut IPOPT's callback time from 27 to
+#: 12 ms per solve; the blocks alone take about a fifth off each callback.
+BLOCK = 32
+
+
+def _mapped(fun: ca.Function, n: int, shared=(), block: int = BLOCK):
     """``fun`` evaluated on n columns, `block` columns at a time in one flat SX function.
 
     ``Function.map`` calls `fun` once per column; for a small segment
@@ -69,10 +75,6 @@ def _mapped(fun: ca.Function, n: int, shared=(), block: int = 32):
         return tuple(ca.horzcat(*o) for o in zip(*outs)) if fun.n_out() > 1 else ca.horzcat(*outs)
 
     return evaluate
-
-
-#: Segments per flat SX block (see `_mapped`): 32 cut the proxy's function evaluations by 40 %.
-BLOCK = 32
 
 
 class StagedNLP:
