@@ -16,6 +16,7 @@ import pytest
 
 from pacing import Course, Rider, get_preset, read_course, simulate
 from pacing.cli import main
+from pacing.errors import InputError
 from pacing.solvers import constant, heuristic, nlp
 
 from .conftest import TRACKS, shared_real
@@ -396,6 +397,20 @@ def test_infeasible_problem_is_a_failure_not_a_plan(case, proxy_case):
     assert "Infeasible" in res.message or "re-check" in res.message, res.message
     assert res.extras["certified_global"] is False
     assert "sensitivities" not in res.extras
+
+
+def test_inertia_wall_after_a_descent_is_a_failure_not_an_exception():
+    # 1 km of -12 % then a 200 m wall at 25 %: at 100 W one mean-speed step cannot carry the entry
+    # speed up the wall (docs/model.md, "Where one step is too coarse"); a warm start with that
+    # plan, or the default start, must give a failed result, not raise
+    course = small_course(np.r_[np.full(5, -0.12), 0.25, np.full(3, 0.02)], segment_m=200.0, name="wall")
+    model = nlp.Model(inertia=True)
+    with pytest.raises(InputError, match="one step cannot carry"):
+        simulate(course, AMATEUR, 100.0, model=model)
+    for start in (simulate(course, AMATEUR, 100.0), "constant"):
+        res = nlp.solve(course, AMATEUR, model=model, warm_start=start, sensitivities=False)
+        assert not res.success and res.status == 1
+        assert "one step cannot carry" in res.message, res.message
 
 
 # ---- (i) JSON ------------------------------------------------------------------

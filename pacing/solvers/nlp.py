@@ -168,13 +168,17 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
     steady = model.replace(inertia=False)
     p_max_w = DEFAULT_PMAX_FRACTION * rider.pmax_w if p_max_w is None else p_max_w
     power_w = min(max(best_power(course, rider, model=steady, xtol_w=0.5), p_min_w), p_max_w)
+    return simulate_start(course, rider, power_w, model, "constant")
+
+
+def simulate_start(course, rider, power_w, model: Model, method: str) -> Result:
+    """A start for IPOPT: `power_w` simulated under `model`, without inertia where one step cannot carry it."""
     try:
-        guess = simulate(course, rider, power_w, model=model, method="constant")
+        return simulate(course, rider, power_w, model=model, method=method)
     except InputError:
         if not model.inertia:
             raise
-        guess = simulate(course, rider, power_w, model=steady, method="constant")
-    return guess
+        return simulate(course, rider, power_w, model=model.replace(inertia=False), method=method)
 
 
 def default_ipopt_options(tol: float = 1e-8) -> dict:
@@ -366,7 +370,7 @@ def solve(course, rider, *, model: Model | None = None, warm_start="constant", t
     if isinstance(warm_start, Result):
         warm = warm_start
         if not model.is_report:  # re-simulate the warm start's powers under this model
-            warm = simulate(course, rider, np.clip(warm.power_w, p_min_w, None), model=model, method=warm.method)
+            warm = simulate_start(course, rider, np.clip(warm.power_w, p_min_w, None), model, warm.method)
     elif warm_start == "constant":
         warm = None
     elif warm_start == "heuristic":
@@ -376,7 +380,7 @@ def solve(course, rider, *, model: Model | None = None, warm_start="constant", t
         options.setdefault("loops", 1)
         warm = heuristic(course, rider, **options)
         if not model.is_report:
-            warm = simulate(course, rider, warm.power_w, model=model, method="heuristic")
+            warm = simulate_start(course, rider, warm.power_w, model, "heuristic")
     else:
         raise InputError(f"unknown warm start {warm_start!r}; expected 'constant', 'heuristic' or a Result")
     options = default_ipopt_options(tol)
