@@ -188,11 +188,11 @@ def default_ipopt_options(tol: float = 1e-8) -> dict:
       never-monotone-mode: from the best-constant guess (`initial_guess`)
       the default globalisation falls back to monotone mode on the
       non-convex extensions and crawls (203 instead of 60 iterations on the
-      riderman course with every extension on, at 10 m); over the real
-      courses, riders and models of ``benchmarks/bench_robustness.py`` it
-      needs fewer iterations nearly everywhere, and it fails only where the
-      inertia step cannot carry a rider up a wall (docs/model.md), as the
-      default globalisation does.
+      riderman course with every extension on, at 10 m).  On 40 cases of
+      ``benchmarks/bench_robustness.py``, run with both (2026-12-13), it
+      needed fewer iterations in 30 and more in 2, and both failed in the
+      same cases, where the inertia step cannot carry a rider up a wall
+      (docs/model.md).
     * ``min_refinement_steps`` 0: IPOPT still checks each linear solve's
       residual and refines when it is too large, but skips the refinement
       step it otherwise always takes (15 % of the proxy's solve time).
