@@ -178,14 +178,7 @@ def plot_power_speed(result: Result) -> "Figure":  # noqa: F821
         Three panels over distance [km]: elevation [m], power [W] (with the
         critical power dashed) and speed [km/h].
     """
-    fig = _figure((10, 7))
-    axz, axp, axv = fig.subplots(3, 1, sharex=True, height_ratios=[1.2, 2, 2])
-    _elevation(axz, result.course)
-    _power(axp, result)
-    _speed(axv, result)
-    axv.set_xlabel("distance [km]")
-    fig.suptitle(_title(result) + " (report figure 3)", fontsize=10)
-    return fig
+    return _report_figure(result, _speed, 3)
 
 
 def plot_exertion(result: Result) -> "Figure":  # noqa: F821
@@ -197,13 +190,18 @@ def plot_exertion(result: Result) -> "Figure":  # noqa: F821
         Three panels over distance [km]: elevation [m], power [W] and
         exertion E [-] at the end of each segment (E = 1 dashed: exhausted).
     """
+    return _report_figure(result, _exertion, 4)
+
+
+def _report_figure(result: Result, bottom, number: int) -> "Figure":  # noqa: F821
+    """Elevation, power and the `bottom` panel over distance, titled as the report's figure `number`."""
     fig = _figure((10, 7))
-    axz, axp, axe = fig.subplots(3, 1, sharex=True, height_ratios=[1.2, 2, 2])
+    axz, axp, axb = fig.subplots(3, 1, sharex=True, height_ratios=[1.2, 2, 2])
     _elevation(axz, result.course)
     _power(axp, result)
-    _exertion(axe, result)
-    axe.set_xlabel("distance [km]")
-    fig.suptitle(_title(result) + " (report figure 4)", fontsize=10)
+    bottom(axb, result)
+    axb.set_xlabel("distance [km]")
+    fig.suptitle(_title(result) + f" (report figure {number})", fontsize=10)
     return fig
 
 

@@ -157,21 +157,11 @@ def expand(data: dict, path: str | Path = "manifest.toml") -> Manifest:
         raise InputError(f"{where}: [batch]: chunk_size must be a positive integer, got {chunk_size!r}")
 
     specs = []  # (source, course spec, rider label, rider params | None, rider error, method, options)
-    products = data.get("product", [])
-    if isinstance(products, dict):
-        products = [products]
-    if not isinstance(products, list):
-        raise InputError(f"{where}: product must be a table or an array of tables ([[product]])")
-    for i, prod in enumerate(products, start=1):
+    for i, prod in enumerate(_tables(data, "product", where), start=1):
         specs.extend(_expand_product(prod, f"{where}: product {i}", base))
         if len(specs) > MAX_CASES:
             raise InputError(f"{where}: more than {MAX_CASES} cases; check the sweeps")
-    explicit = data.get("case", [])
-    if isinstance(explicit, dict):
-        explicit = [explicit]
-    if not isinstance(explicit, list):
-        raise InputError(f"{where}: case must be an array of tables ([[case]])")
-    for i, case in enumerate(explicit, start=1):
+    for i, case in enumerate(_tables(data, "case", where), start=1):
         specs.append(_expand_case(case, f"{where}: case {i}", base))
     if not specs:
         raise InputError(f"{where}: no cases; add [[product]] or [[case]] tables")
@@ -471,6 +461,16 @@ def _number(x, where: str) -> float:
 
 def _floats(params: dict) -> dict:
     return {k: (v if k == "name" else float(v)) for k, v in params.items()}
+
+
+def _tables(data: dict, key: str, where: str) -> list:
+    """``data[key]`` as a list of tables: one table ([key]) or an array of tables ([[key]])."""
+    value = data.get(key, [])
+    if isinstance(value, dict):
+        value = [value]
+    if not isinstance(value, list):
+        raise InputError(f"{where}: {key} must be a table or an array of tables ([[{key}]])")
+    return value
 
 
 def _table(value, where: str) -> dict:
