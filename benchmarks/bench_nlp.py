@@ -87,7 +87,7 @@ def slsqp_solve(course, rider, ftol=1e-10, maxiter=5000):
     `pacing.solvers.nlp`; Jacobians
     analytic and dense, as SLSQP wants them.
     """
-    d, s = course.distance_m, course.slope
+    d, s = course.distance_m, course.grade
     n = len(d)
     a = 0.5 * rider.rho_kg_m3 * rider.cda_m2
     b = rider.mass_kg * rider.g_ms2 * (rider.crr + s)

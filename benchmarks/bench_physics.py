@@ -1,7 +1,7 @@
 """Time `pacing.physics.speed_from_power` on 1,000,000 random segments.
 
 Issue 2 asks for "1,000,000 segments in well under 0.1 s".  The segments mix
-climbs, flats and descents (slope uniform in -30 % .. +30 %, power uniform
+climbs, flats and descents (grade uniform in -30 % .. +30 %, power uniform
 in 0 .. 1200 W, zero power only where the rider still rolls), so every
 branch of the cubic's solution is exercised.  Reports the best and the
 median of several repeats, plus the per-call cost on a 1,000-segment course
@@ -26,27 +26,27 @@ RIDER = dict(mass_kg=80.0, crr=0.003, cda_m2=0.39, rho_kg_m3=1.2, g_ms2=9.81)  #
 
 
 def segments(n: int, seed: int = 2009):
-    """`n` random (power [W], slope [-]) pairs; no segment where the rider would stop."""
+    """`n` random (power [W], grade [-]) pairs; no segment where the rider would stop."""
     rng = np.random.default_rng(seed)
-    slope = rng.uniform(-0.30, 0.30, n)
+    grade = rng.uniform(-0.30, 0.30, n)
     power = rng.uniform(0.0, 1200.0, n)
     power[rng.random(n) < 0.05] = 0.0  # some coasting ...
-    power[(power == 0) & (slope >= -RIDER["crr"])] = 1.0  # ... but only where it rolls
-    return power, slope
+    power[(power == 0) & (grade >= -RIDER["crr"])] = 1.0  # ... but only where it rolls
+    return power, grade
 
 
-def timings(power, slope, repeats: int, number: int = 1) -> tuple[list[float], list[float]]:
+def timings(power, grade, repeats: int, number: int = 1) -> tuple[list[float], list[float]]:
     """Wall and CPU seconds per call, `repeats` times (each the mean of `number` calls).
 
     CPU time (of this process) is what the code costs; wall time is what a
     user waits, and grows when other jobs share the cores.
     """
-    speed_from_power(power, slope, **RIDER)  # warm up
+    speed_from_power(power, grade, **RIDER)  # warm up
     wall, cpu = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(number):
-            speed_from_power(power, slope, **RIDER)
+            speed_from_power(power, grade, **RIDER)
         wall.append((time.perf_counter() - t0) / number)
         cpu.append((time.process_time() - c0) / number)
     return wall, cpu
@@ -60,18 +60,18 @@ def main(argv=None) -> int:
 
     n = 1_000_000
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    power, slope = segments(n)
-    big, big_cpu = timings(power, slope, args.repeats)
+    power, grade = segments(n)
+    big, big_cpu = timings(power, grade, args.repeats)
     small_p, small_s = segments(1_000, seed=1)
     small, small_cpu = timings(small_p, small_s, args.repeats, number=200)
     share = {
-        "climbs (s > -crr)": float(np.mean(slope > -RIDER["crr"])),
+        "climbs (s > -crr)": float(np.mean(grade > -RIDER["crr"])),
         "descents, one real root": 0.0,
         "descents, three real roots": 0.0,
     }
     # which closed form each descent takes: c = Q / (2 r^3) above or below 1
     a = 0.5 * RIDER["rho_kg_m3"] * RIDER["cda_m2"]
-    p = RIDER["mass_kg"] * RIDER["g_ms2"] * (RIDER["crr"] + slope) / a
+    p = RIDER["mass_kg"] * RIDER["g_ms2"] * (RIDER["crr"] + grade) / a
     desc = p < 0
     c = (power[desc] / a) / (2 * np.sqrt(-p[desc] / 3) ** 3)
     share["descents, one real root"] = float(np.sum(c > 1) / n)
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
 
     best, median = min(big), statistics.median(big)
     lines = [
-        f"`speed_from_power` on {n:,} random segments (slope uniform -30 %..+30 %, power uniform "
+        f"`speed_from_power` on {n:,} random segments (grade uniform -30 %..+30 %, power uniform "
         f"0..1200 W with 5 % coasting), the report's rider, {args.repeats} repeats:",
         "",
         "| case | wall, best | wall, median | CPU, best |",

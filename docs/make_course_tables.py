@@ -87,13 +87,13 @@ def validation_section(stats: dict) -> str:
         c = const["course_cleaning"]
         ref = st["ascent_5m_hysteresis_m"]
         km, ref_km = const["distance_m"] / 1000, st["distance_km"]
-        gain = const["time_s"] - nlp["time_s"]
+        gain = const["total_time_s"] - nlp["total_time_s"]
         ok = "" if nlp["success"] else " (failed)"
         rows_a.append(
             f"| `{name}` | {km:.2f} | {ref_km:.2f} | {100 * (km / ref_km - 1):+.2f} % "
             f"| {c['ascent_before_m']:.0f} | {ref:.0f} | {c['ascent_after_m']:.0f} "
             f"| {100 * (c['ascent_after_m'] / ref - 1):+.1f} % "
-            f"| {hms(const['time_s'])} | {hms(nlp['time_s'])}{ok} | {gain:.0f} s ({100 * gain / const['time_s']:.2f} %) |")
+            f"| {hms(const['total_time_s'])} | {hms(nlp['total_time_s'])}{ok} | {gain:.0f} s ({100 * gain / const['total_time_s']:.2f} %) |")
         lo0, hi0 = c["grade_range_before"]
         lo1, hi1 = c["grade_range_after"]
         rows_b.append(

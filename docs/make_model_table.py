@@ -53,7 +53,7 @@ def main() -> int:
             const = next(r for r in rows if r["method"] == "constant")
             best = next(r for r in rows if r["method"] == "nlp")
             nlp = run(["solve", track, "--rider", rider, "--method", "nlp", *options])
-            assert abs(nlp["time_s"] - best["time_s"]) < 1e-6 * best["time_s"]
+            assert abs(nlp["total_time_s"] - best["total_time_s"]) < 1e-6 * best["total_time_s"]
             command = f"`pacing compare {track} --rider {rider} {' '.join(options)}`".replace("  ", " ")
             flag = "" if nlp["success"] else " (failed)"
             lines.append(f"| {label} | {const['time_hms']} | {best['time_hms']}{flag} | "

@@ -46,10 +46,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .course import Course
+from dataclasses import dataclass
+
+from .course import GRADE_METHODS, Course
 from .errors import InputError
 from .geodesy import geodesic_steps, local_east_north
 from .gps import GpsTrack
+from .options import Options, option
 
 #: Default longest segment of a GPS course [m].
 SEGMENT_LENGTH_M = 100.0
@@ -69,6 +72,44 @@ SMOOTH_ORDER = 2
 HYSTERESIS_M = 5.0
 #: A course shorter than this is not a course [m].
 MIN_LENGTH_M = 1.0
+#: Shortest segment length a user may ask for [m] (0 keeps the file's points).
+MIN_SEGMENT_LENGTH_M = 1.0
+
+
+@dataclass(frozen=True)
+class CourseOptions(Options):
+    """How a course file becomes a `Course` (`pacing.io.read_course`).
+
+    None means the format's default: a GPS file is cleaned with the
+    defaults of this module, a CSV course is used as it is; 0 switches a
+    step off.
+    """
+
+    label = "course option"
+
+    segment_length_m: float | None = option(None, f"longest segment (GPS default {SEGMENT_LENGTH_M:g}; "
+                                            "CSV: the file's points; 0 keeps the points)", kind="float",
+                                            unit="m", low=0, high=10_000, flag="--segment-length")
+    smooth_m: float | None = option(None, f"Savitzky-Golay window of the elevation (GPS default {SMOOTH_M:g})",
+                                    kind="float", unit="m", low=0, high=5_000, flag="--smooth")
+    deadband_m: float | None = option(None, "elevation bumps that reverse within this height are flattened "
+                                      f"(GPS default {DEADBAND_M:g})", kind="float", unit="m", low=0, high=50,
+                                      flag="--deadband")
+    max_grade: float | None = option(None, f"grades are clipped to +- this (GPS default {100 * MAX_GRADE:g} %)",
+                                     kind="float", unit="-", low=0, high=1.0, cli_unit="%", cli_scale=0.01)
+    grade_method: str = option("report", "how a segment's grade is computed (see pacing.course.Course)",
+                               choices=GRADE_METHODS, flag="")
+
+    def _check(self):
+        if self.segment_length_m is not None and 0 < self.segment_length_m < MIN_SEGMENT_LENGTH_M:
+            raise InputError(f"course option segment_length_m must be 0 (keep the points) or at least "
+                             f"{MIN_SEGMENT_LENGTH_M:g} m, got {self.segment_length_m!r}")
+
+    @property
+    def cleaning(self) -> dict:
+        """The options of `clean_points` (None where the format's default applies)."""
+        return {"segment_length_m": self.segment_length_m, "smooth_m": self.smooth_m,
+                "deadband_m": self.deadband_m, "max_grade": self.max_grade}
 
 
 # -- counting -------------------------------------------------------------------
@@ -334,7 +375,7 @@ def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float 
     segment_length_m, smooth_m, deadband_m, max_grade : float or None
         See `clean_points`.
     **course_kwargs
-        Passed to `Course` (``slope_method``).
+        Passed to `Course` (``grade_method``).
 
     Raises
     ------

@@ -1,8 +1,8 @@
 """A course: a polyline of points (x, y, z) [m] cut into straight segments.
 
 Segment i joins point i and point i+1.  Its length is the 3-D distance, its
-slope follows the report's MATLAB ``calculate_trackdata``: the angle is
-``asin(dz / d)`` and the slope used in the power balance is
+grade follows the report's MATLAB ``calculate_trackdata``: the angle is
+``asin(dz / d)`` and the grade used in the power balance is
 ``s = tan(asin(dz / d))``, which is the rise over the *horizontal* run.
 
 References
@@ -19,7 +19,7 @@ import numpy as np
 
 from .errors import InputError
 
-SLOPE_METHODS = ("report", "rise_over_run", "sine")
+GRADE_METHODS = ("report", "rise_over_run", "sine")
 
 
 def _readonly(a) -> np.ndarray:
@@ -38,7 +38,7 @@ class Course:
         Point coordinates [m]: east, north, elevation.
     name : str
         A label (usually the file name).
-    slope_method : {"report", "rise_over_run", "sine"}
+    grade_method : {"report", "rise_over_run", "sine"}
         ``"report"``: ``tan(asin(dz/d))`` exactly as the report's MATLAB;
         ``"rise_over_run"``: ``dz / horizontal distance`` (the same number,
         computed directly); ``"sine"``: ``dz / d``, rise over path length.
@@ -50,7 +50,7 @@ class Course:
     y_m: np.ndarray
     z_m: np.ndarray
     name: str = "course"
-    slope_method: str = "report"
+    grade_method: str = "report"
     meta: dict = field(default_factory=dict)
     point_label: Callable[[int], str] | None = field(default=None, repr=False)
 
@@ -68,8 +68,8 @@ class Course:
         bad = ~np.isfinite(pts).all(axis=1)
         if bad.any():
             raise InputError(f"{self.name}: {label(int(np.argmax(bad)))} has a missing or non-finite coordinate")
-        if self.slope_method not in SLOPE_METHODS:
-            raise InputError(f"unknown slope method {self.slope_method!r}; expected one of {', '.join(SLOPE_METHODS)}")
+        if self.grade_method not in GRADE_METHODS:
+            raise InputError(f"unknown grade method {self.grade_method!r}; expected one of {', '.join(GRADE_METHODS)}")
         step = np.diff(pts, axis=0)
         horiz = np.hypot(step[:, 0], step[:, 1])
         dist = np.sqrt(horiz**2 + step[:, 2] ** 2)
@@ -138,14 +138,19 @@ class Course:
         return np.sqrt(self.horizontal_m**2 + self.rise_m**2)
 
     @property
-    def slope(self) -> np.ndarray:
-        """Slope s_i of each segment [-] by `slope_method` (see class doc)."""
+    def grade(self) -> np.ndarray:
+        """Grade s_i of each segment [-] by `grade_method` (see class doc)."""
         d, dz = self.distance_m, self.rise_m
-        if self.slope_method == "report":
+        if self.grade_method == "report":
             return np.tan(np.arcsin(dz / d))
-        if self.slope_method == "rise_over_run":
+        if self.grade_method == "rise_over_run":
             return dz / self.horizontal_m
         return dz / d
+
+    @property
+    def slope(self) -> np.ndarray:
+        """Alias of `grade` (the name of pacing 0.1; rise over run as well)."""
+        return self.grade
 
     @property
     def heading_rad(self) -> np.ndarray:
@@ -180,13 +185,13 @@ class Course:
         grid = np.linspace(0.0, s[-1], n + 1)
         return Course(
             np.interp(grid, s, self.x_m), np.interp(grid, s, self.y_m), np.interp(grid, s, self.z_m),
-            name=self.name, slope_method=self.slope_method,
+            name=self.name, grade_method=self.grade_method,
             meta={**self.meta, "resampled_m": float(segment_length_m)},
         )
 
     def with_elevation(self, z_m) -> "Course":
         """Same plan view, new elevations [m]."""
-        return Course(self.x_m, self.y_m, z_m, name=self.name, slope_method=self.slope_method, meta=dict(self.meta))
+        return Course(self.x_m, self.y_m, z_m, name=self.name, grade_method=self.grade_method, meta=dict(self.meta))
 
     def points(self) -> np.ndarray:
         """The (n+1, 3) point matrix."""

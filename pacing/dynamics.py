@@ -32,9 +32,9 @@ def drag_force(v, rho, cda_m2, headwind, crosswind, *, wind: bool, sqrt=np.sqrt)
     return 0.5 * rho * cda_m2 * sqrt(axial * axial + crosswind * crosswind + AIR_SPEED_FLOOR_MS**2) * axial
 
 
-def resistive_force(v, slope, rho, headwind, crosswind, *, mass_kg, crr, g_ms2, cda_m2, wind: bool, sqrt=np.sqrt):
+def resistive_force(v, grade, rho, headwind, crosswind, *, mass_kg, crr, g_ms2, cda_m2, wind: bool, sqrt=np.sqrt):
     """Gravity, rolling and aerodynamic force against the motion [N]."""
-    return mass_kg * g_ms2 * (crr + slope) + drag_force(v, rho, cda_m2, headwind, crosswind, wind=wind, sqrt=sqrt)
+    return mass_kg * g_ms2 * (crr + grade) + drag_force(v, rho, cda_m2, headwind, crosswind, wind=wind, sqrt=sqrt)
 
 
 def _largest_root(fun, dfun, v0, iterations=100):
@@ -54,7 +54,7 @@ def _largest_root(fun, dfun, v0, iterations=100):
 def steady_speed(power_w, inputs, rider, model):
     """Steady speed per segment [m/s] where eta P = F(v) v (report model when no wind)."""
     p = model.efficiency * np.asarray(power_w, dtype=float)
-    s, rho = inputs["slope"], inputs["rho_kg_m3"]
+    s, rho = inputs["grade"], inputs["rho_kg_m3"]
     b = rider.mass_kg * rider.g_ms2 * (rider.crr + s)
     if not model.has_wind:
         v = depressed_cubic_root(0.5 * rho * rider.cda_m2, b, p)
@@ -78,7 +78,7 @@ def steady_speed(power_w, inputs, rider, model):
     if bad.any():
         i = int(np.argmax(bad))
         raise InputError(f"segment {i + 1}: the rider would stop (power {float(np.ravel(power_w)[i] if np.ndim(power_w) else power_w):g} W "
-                         f"on slope {float(s[i]):.4f})")
+                         f"on grade {float(s[i]):.4f})")
     return v
 
 
@@ -89,7 +89,7 @@ def simulate_steady(power_w, inputs, rider, model):
     limited = v > vmax
     v = np.where(limited, vmax, v)
     # brake force that holds the limit: eta P / v - F(v)
-    force = resistive_force(v, inputs["slope"], inputs["rho_kg_m3"], inputs["headwind_ms"], inputs["crosswind_ms"],
+    force = resistive_force(v, inputs["grade"], inputs["rho_kg_m3"], inputs["headwind_ms"], inputs["crosswind_ms"],
                             mass_kg=rider.mass_kg, crr=rider.crr, g_ms2=rider.g_ms2, cda_m2=rider.cda_m2,
                             wind=model.has_wind)
     brake = np.where(limited, np.maximum(model.efficiency * np.asarray(power_w) / v - force, 0.0), 0.0)
@@ -107,7 +107,7 @@ def simulate_inertia(power_w, inputs, rider, model):
     """
     p = model.efficiency * np.asarray(power_w, dtype=float)
     n = p.size
-    d, s, rho = inputs["distance_m"], inputs["slope"], inputs["rho_kg_m3"]
+    d, s, rho = inputs["distance_m"], inputs["grade"], inputs["rho_kg_m3"]
     wh, wc, vmax = inputs["headwind_ms"], inputs["crosswind_ms"], inputs["vmax_point_ms"]
     m_eff = rider.mass_kg + model.wheel_inertia_kg
     mg = rider.mass_kg * rider.g_ms2
@@ -140,7 +140,7 @@ def simulate_inertia(power_w, inputs, rider, model):
         if not (v > 0 and u_next >= 0 and np.isfinite(v)):
             pw = power_w[i] if np.ndim(power_w) else power_w
             raise InputError(f"segment {i + 1}: with inertia, one step cannot carry the entry speed {u:.2f} m/s "
-                             f"over {di:.0f} m at slope {s[i]:.4f} and {pw:g} W (the speed would reach zero within "
+                             f"over {di:.0f} m at grade {s[i]:.4f} and {pw:g} W (the speed would reach zero within "
                              f"the segment); use shorter segments (--segment-length) or more power")
         if u_next > vmax[i + 1]:
             u_next = vmax[i + 1]

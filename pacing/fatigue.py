@@ -24,6 +24,16 @@ import numpy as np
 from .errors import InputError
 
 
+def cp3_rate(power_w, pmax_w, cp_w, awc_j):
+    """R(P) = (Pm - P0)(P - P0) / (A (Pm - P)) [1/s], eq. (11), as plain arithmetic.
+
+    The one formula of the rate: numpy arrays, floats and CasADi symbols
+    alike (the NLP builds its constraints with it).  No check; see
+    `exertion_rate`.
+    """
+    return (pmax_w - cp_w) * (power_w - cp_w) / (awc_j * (pmax_w - power_w))
+
+
 def exertion_rate(power_w, *, pmax_w, cp_w, awc_j):
     """Rate of exertion R(P) [1/s], eq. (11); defined for P < Pm.
 
@@ -36,7 +46,7 @@ def exertion_rate(power_w, *, pmax_w, cp_w, awc_j):
     if np.any(p >= pmax_w):
         i = int(np.argmax(np.ravel(p >= pmax_w)))
         raise InputError(f"segment {i + 1}: power {np.ravel(p)[i]:g} W reaches the maximum power {pmax_w:g} W")
-    return (pmax_w - cp_w) * (p - cp_w) / (awc_j * (pmax_w - p))
+    return cp3_rate(p, pmax_w, cp_w, awc_j)
 
 
 def rider_exertion_rate(power_w, rider):

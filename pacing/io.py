@@ -38,22 +38,24 @@ MAX_FILE_BYTES = 200 * 1024 * 1024
 
 
 def read_bytes(path: str | Path, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The file's bytes, gunzipped when gzip-compressed, within a size limit."""
+    """The file's bytes, gunzipped when gzip-compressed, within a size limit.
+
+    At most `limit` + 1 bytes are ever read (also from a device or a pipe,
+    whose size the file system does not know), and at most `limit` bytes
+    are decompressed.
+    """
     path = Path(path)
     try:
-        size = path.stat().st_size
+        if path.is_dir():
+            raise InputError(f"{path}: is a folder, not a file")
+        with path.open("rb") as fh:
+            data = fh.read(limit + 1)
     except FileNotFoundError:
         raise InputError(f"{path}: file not found") from None
     except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    if path.is_dir():
-        raise InputError(f"{path}: is a folder, not a course file")
-    if size > limit:
-        raise InputError(f"{path}: file is {size} bytes, more than the limit of {limit} bytes")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise InputError(f"{path}: more than the limit of {limit} bytes")
     if data[:2] == b"\x1f\x8b":
         try:
             with gzip.GzipFile(fileobj=_io.BytesIO(data)) as fh:
@@ -63,6 +65,61 @@ def read_bytes(path: str | Path, limit: int = MAX_FILE_BYTES) -> bytes:
         if len(data) > limit:
             raise InputError(f"{path}: decompressed size is more than the limit of {limit} bytes")
     return data
+
+
+def read_number_table(path: str | Path, header: tuple[str, ...], *, what: str, max_rows: int,
+                      limit: int = MAX_FILE_BYTES) -> "np.ndarray":
+    """A CSV of numbers with exactly `header`, as a (rows, columns) float array.
+
+    Every failure is one `InputError` naming the file, the row (its line
+    number) and what is wrong.  At most `max_rows` + 1 rows are returned:
+    parsing stops there, so the caller can say "more than ..." cheaply.
+    """
+    import numpy as np
+
+    text = _decode_text(read_bytes(path, limit), path)
+    rows = []
+    seen_header = False
+    reader = csv.reader(_io.StringIO(text, newline=None))
+    for row in reader:
+        line = reader.line_num
+        if not any(cell.strip() for cell in row):
+            continue
+        if not seen_header:
+            if tuple(h.strip() for h in row) != header:
+                raise InputError(f"{path}: row {line}: expected the header {','.join(header)!r}")
+            seen_header = True
+            continue
+        if len(row) != len(header):
+            raise InputError(f"{path}: row {line}: expected {len(header)} columns, got {len(row)}")
+        values = []
+        for name, cell in zip(header, row):
+            try:
+                x = float(cell)
+            except ValueError:
+                raise InputError(f"{path}: row {line}: {name} {cell.strip()!r} is not a number") from None
+            if not math.isfinite(x):
+                raise InputError(f"{path}: row {line}: {name} is {cell.strip()!r}, not a finite number")
+            values.append(x)
+        rows.append(values)
+        if len(rows) > max_rows:  # the caller says what is too many; nothing further is read
+            break
+    if not seen_header:
+        raise InputError(f"{path}: empty {what}")
+    return np.array(rows, dtype=float).reshape(-1, len(header))
+
+
+def read_power(spec, n_segments: int, path_label: str = "--power"):
+    """A constant power [W] (a number) or one per segment from a CSV with the header ``power_w``."""
+    try:
+        return float(spec)
+    except (TypeError, ValueError):
+        pass
+    table = read_number_table(spec, ("power_w",), what="power file", max_rows=n_segments)
+    if len(table) != n_segments:
+        count = f"more than {n_segments}" if len(table) > n_segments else str(len(table))
+        raise InputError(f"{spec}: {count} powers for a course of {n_segments} segments")
+    return table[:, 0]
 
 
 def _decode_text(data: bytes, path) -> str:
@@ -205,8 +262,7 @@ def _parse_gps(data: bytes, path, fmt: str):
     raise InputError(f"{path}: unknown GPS format {fmt!r}; expected one of {', '.join(GPS_FORMATS)}")
 
 
-def read_course(path: str | Path, *, segment_length_m: float | None = None, smooth_m: float | None = None,
-                deadband_m: float | None = None, max_grade: float | None = None, **course_kwargs) -> Course:
+def read_course(path: str | Path, options=None, **values) -> Course:
     """Read a course file; the format is chosen by content and extension.
 
     Parameters
@@ -214,20 +270,12 @@ def read_course(path: str | Path, *, segment_length_m: float | None = None, smoo
     path : str or Path
         A CSV point matrix or profile, a GPX, TCX or FIT file; any of them
         optionally gzip-compressed.
-    segment_length_m : float, optional
-        Longest segment [m].  Default: `pacing.cleaning.SEGMENT_LENGTH_M`
-        for a GPS file, the file's own points for CSV; 0 keeps the points.
-    smooth_m : float, optional
-        Savitzky-Golay window of the elevation smoothing [m].  Default:
-        `pacing.cleaning.SMOOTH_M` for a GPS file, none for CSV; 0: none.
-    deadband_m : float, optional
-        Dead band of the elevation [m] (`pacing.cleaning.deadband`).
-        Default: `pacing.cleaning.DEADBAND_M` for GPS, none for CSV; 0: none.
-    max_grade : float, optional
-        Grades are clipped to +-`max_grade` [-].  Default:
-        `pacing.cleaning.MAX_GRADE` for GPS, none for CSV; 0: none.
-    **course_kwargs
-        Passed to `Course` (for example ``slope_method``).
+    options : CourseOptions or mapping, optional
+        ``segment_length_m`` [m], ``smooth_m`` [m], ``deadband_m`` [m],
+        ``max_grade`` [-] and ``grade_method``
+        (`pacing.cleaning.CourseOptions`); keywords change fields.  A GPS
+        file is always cleaned (defaults where None); a CSV course only
+        when a cleaning option is given.
 
     Returns
     -------
@@ -241,23 +289,23 @@ def read_course(path: str | Path, *, segment_length_m: float | None = None, smoo
     """
     from . import cleaning
 
+    opts = cleaning.CourseOptions.make(options, **values)
     data = read_bytes(path)
     if not data.strip():
         raise InputError(f"{path}: empty file")
-    options = {"segment_length_m": segment_length_m, "smooth_m": smooth_m, "deadband_m": deadband_m,
-               "max_grade": max_grade}
     fmt = sniff_format(data, path)
     if fmt in GPS_FORMATS:
         defaults = {"segment_length_m": cleaning.SEGMENT_LENGTH_M, "smooth_m": cleaning.SMOOTH_M,
                     "deadband_m": cleaning.DEADBAND_M, "max_grade": cleaning.MAX_GRADE}
-        chosen = {k: defaults[k] if v is None else v for k, v in options.items()}
-        return cleaning.course_from_track(_parse_gps(data, path, fmt), path=path, **chosen, **course_kwargs)
+        chosen = {k: defaults[k] if v is None else v for k, v in opts.cleaning.items()}
+        return cleaning.course_from_track(_parse_gps(data, path, fmt), path=path, **chosen,
+                                          grade_method=opts.grade_method)
     text = _decode_text(data, path)
-    course = parse_csv_course(text, path, **course_kwargs)
-    if all(v is None for v in options.values()):
+    course = parse_csv_course(text, path, grade_method=opts.grade_method)
+    if all(v is None for v in opts.cleaning.values()):
         return course
-    x, y, z, report = cleaning.clean_points(course.x_m, course.y_m, course.z_m, name=str(path), **options)
-    return Course(x, y, z, name=course.name, slope_method=course.slope_method,
+    x, y, z, report = cleaning.clean_points(course.x_m, course.y_m, course.z_m, name=str(path), **opts.cleaning)
+    return Course(x, y, z, name=course.name, grade_method=course.grade_method,
                   meta={**course.meta, "cleaning": report})
 
 

@@ -1,12 +1,17 @@
-"""Model options beyond the report: acceleration, wind, W'bal, efficiency,
-air density from altitude, and braking for a cornering speed limit.
+"""The physics a plan is computed with: the report's, or more.
 
 `Model()` is the report's model: steady speed per segment, no wind,
 constant air density, efficiency 1, the three-parameter critical-power
 fatigue model, no speed limit.  `Model.realistic()` switches every
-extension on.  `segment_inputs` turns a course, rider and model into the
-per-segment arrays that `simulate` and the NLP share, so both see the same
-physics.
+extension on (acceleration, W'bal, drivetrain efficiency, air density from
+altitude, cornering limits).  `make_model` builds a model from a preset and
+changes, as the CLI's ``--model realistic --wind 4@270`` does.
+`segment_inputs` turns a course, rider and model into the per-segment
+arrays that `simulate` and the NLP share, so both see the same physics.
+
+The pieces live by topic: air density in `pacing.atmosphere`, wind in
+`pacing.wind`, turn radii in `pacing.curvature`, forces in
+`pacing.dynamics`, published constants in `pacing.constants`.
 
 References
 ----------
@@ -18,39 +23,36 @@ References
    "Intramuscular determinants of the ability to recover work capacity
    above critical power", Eur. J. Appl. Physiol. 115, 703-713, 2015
    (differential W'bal).
-.. [3] ISO 2533:1975, Standard Atmosphere (barometric formula).
 """
 from __future__ import annotations
 
-import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .atmosphere import air_density
+from .constants import DRIVETRAIN_EFFICIENCY, WHEEL_MASS_EQUIVALENT_KG
+from .curvature import turn_radius_m
 from .errors import InputError
+from .options import Options, option
+from .validate import check_array, check_number
+from .wind import wind_components
 
 FATIGUE_MODELS = ("cp3", "wbal")
 AIR_DENSITY_MODELS = ("constant", "altitude")
-
-# International Standard Atmosphere, troposphere
-R_DRY_AIR = 287.05287  # specific gas constant of dry air [J/(kg K)]
-LAPSE_RATE = 0.0065    # temperature lapse rate [K/m]
-ISA_T0_K = 288.15      # sea-level temperature [K]
-ISA_P0_PA = 101325.0   # sea-level pressure [Pa]
+#: Wind speeds beyond this are not riding weather [m/s] (a storm, Beaufort 10).
+MAX_WIND_MS = 30.0
 
 
 @dataclass(frozen=True)
-class Model:
-    """Which physics `simulate` and the NLP use.
+class Model(Options):
+    """Which physics `simulate` and the solvers use.
 
     Parameters
     ----------
     inertia : bool
         Speed is a state at segment boundaries and each segment obeys the
-        kinetic-energy balance ``1/2 m_eff (u_{i+1}^2 - u_i^2) =
-        (eta P_i / v_i - F(v_i) - B_i) d_i`` with the mean speed
-        ``v_i = (u_i + u_{i+1}) / 2`` and ``t_i = d_i / v_i``.  Off: the
+        kinetic-energy balance (docs/model.md, "Acceleration").  Off: the
         report's steady speed per segment.
     wheel_inertia_kg : float
         Equivalent mass of the rotating wheels, sum of I / r^2 [kg], added
@@ -58,7 +60,7 @@ class Model:
     start_speed_ms : float
         Speed at the start [m/s] with inertia on (0: standing start).
     efficiency : float
-        Drivetrain efficiency eta in (0, 1]: power at the wheel is eta P.
+        Drivetrain efficiency eta in [0.5, 1]: power at the wheel is eta P.
     fatigue : {"cp3", "wbal"}
         The report's three-parameter critical-power exertion, or Skiba's
         differential W'bal (W' = the rider's ``awc_j``, CP = ``cp_w``).
@@ -70,7 +72,7 @@ class Model:
         Air temperature [deg C] and station pressure [Pa] at the start.
     wind_speed_ms, wind_from_deg : float or sequence
         Wind speed [m/s] and the direction it blows FROM [deg, clockwise
-        from north]; a scalar, or one value per segment (``wind_csv``).
+        from north]; a scalar, or one value per segment (a wind file).
     grip : float or None
         Tyre-road friction coefficient mu for the cornering limit
         ``v_max = sqrt(mu g r)`` with r the radius of the x, y polyline.
@@ -81,48 +83,46 @@ class Model:
     name : str
     """
 
-    inertia: bool = False
-    wheel_inertia_kg: float = 0.0
-    start_speed_ms: float = 0.0
-    efficiency: float = 1.0
-    fatigue: str = "cp3"
-    air_density: str = "constant"
-    temperature_c: float | None = None
-    pressure_pa: float | None = None
-    wind_speed_ms: float | tuple = 0.0
-    wind_from_deg: float | tuple = 0.0
-    grip: float | None = None
-    max_speed_ms: float | None = None
-    curvature_window_m: float = 15.0
-    name: str = "report"
+    label = "model field"
 
-    def __post_init__(self):
+    inertia: bool = option(False, "acceleration: speed as a state at segment boundaries", label="Inertia")
+    wheel_inertia_kg: float = option(0.0, "wheels' moment of inertia as a mass, I / r^2", unit="kg", low=0,
+                                     high=10, label="Wheel inertia")
+    start_speed_ms: float = option(0.0, "start speed with inertia (0: standing start)", unit="m/s", low=0,
+                                   high=30, flag="--start-speed", label="Start speed")
+    efficiency: float = option(1.0, "drivetrain efficiency (0.976 for a clean chain)", unit="-", low=0.5,
+                               high=1.0, label="Drivetrain efficiency")
+    fatigue: str = option("cp3", "exertion model: the report's (cp3) or Skiba's W'bal (wbal)",
+                          choices=FATIGUE_MODELS, label="Fatigue model")
+    air_density: str = option("constant", "air density: the rider's, or from altitude (ISA)",
+                              choices=AIR_DENSITY_MODELS, label="Air density")
+    temperature_c: float | None = option(None, "air temperature at the start", kind="float", unit="deg C",
+                                         low=-60, high=60, flag="--temperature", label="Temperature")
+    pressure_pa: float | None = option(None, "station pressure at the start", kind="float", unit="Pa",
+                                       low=30_000, high=110_000, flag="--pressure", label="Pressure")
+    wind_speed_ms: float | tuple = option(0.0, "wind speed", kind="any", unit="m/s", low=0, high=MAX_WIND_MS,
+                                          flag="", label="Wind speed")
+    wind_from_deg: float | tuple = option(0.0, "direction the wind blows from, clockwise from north", kind="any",
+                                          unit="deg", low=-360, high=720, flag="", label="Wind from")
+    grip: float | None = option(None, "tyre grip mu for the cornering limit sqrt(mu g r)", kind="float", unit="-",
+                                low=0.05, high=2.0, label="Tyre grip")
+    max_speed_ms: float | None = option(None, "a global speed cap", kind="float", unit="m/s", low=1.0,
+                                        high=40.0, label="Speed cap", flag="--max-speed-kmh", cli_unit="km/h",
+                                        cli_scale=1 / 3.6)
+    curvature_window_m: float = option(15.0, "half-chord over which a turn's radius is measured", unit="m",
+                                       low=1.0, high=200.0, flag="", label="Curvature window")
+    name: str = option("report", "a label", flag="", label="Name")
+
+    def _check(self):
         for key in ("wind_speed_ms", "wind_from_deg"):
+            spec = self.specs()[key]
             value = getattr(self, key)
             if np.ndim(value) > 0:
-                object.__setattr__(self, key, tuple(float(x) for x in np.ravel(value)))
-        if self.fatigue not in FATIGUE_MODELS:
-            raise InputError(f"unknown fatigue model {self.fatigue!r}; expected one of {', '.join(FATIGUE_MODELS)}")
-        if self.air_density not in AIR_DENSITY_MODELS:
-            raise InputError(f"unknown air density model {self.air_density!r}; "
-                             f"expected one of {', '.join(AIR_DENSITY_MODELS)}")
-        if not 0 < self.efficiency <= 1:
-            raise InputError(f"efficiency must be in (0, 1], got {self.efficiency!r}")
-        if self.wheel_inertia_kg < 0 or not math.isfinite(self.wheel_inertia_kg):
-            raise InputError(f"wheel_inertia_kg must be non-negative, got {self.wheel_inertia_kg!r}")
-        if self.start_speed_ms < 0 or not math.isfinite(self.start_speed_ms):
-            raise InputError(f"start speed must be non-negative, got {self.start_speed_ms!r}")
-        if self.grip is not None and not self.grip > 0:
-            raise InputError(f"grip must be positive, got {self.grip!r}")
-        if self.max_speed_ms is not None and not self.max_speed_ms > 0:
-            raise InputError(f"max speed must be positive, got {self.max_speed_ms!r}")
-        if self.temperature_c is not None and not -80 < self.temperature_c < 60:
-            raise InputError(f"temperature {self.temperature_c!r} deg C is outside -80..60")
-        if self.pressure_pa is not None and not 30_000 < self.pressure_pa < 110_000:
-            raise InputError(f"pressure {self.pressure_pa!r} Pa is outside 30,000..110,000")
-        speeds = np.atleast_1d(self.wind_speed_ms)
-        if not np.all(np.isfinite(speeds)) or np.any(speeds < 0) or not np.all(np.isfinite(self.wind_from_deg)):
-            raise InputError("wind speed must be finite and non-negative and its direction finite")
+                values = check_array(np.ravel(value), key, low=spec.low, high=spec.high)
+                object.__setattr__(self, key, tuple(float(x) for x in values))
+            else:
+                object.__setattr__(self, key, check_number(value, f"model field {key}", low=spec.low,
+                                                           high=spec.high, unit=spec.unit))
 
     # ---- presets ---------------------------------------------------------
     @classmethod
@@ -135,18 +135,17 @@ class Model:
         """Every extension on, with published values.
 
         Drivetrain efficiency 0.976 and wheel inertia 0.14 kg m^2 for two
-        wheels of 0.311 m radius (I / r^2 = 1.45 kg) from Martin et al. 1998;
-        a standing start; Skiba's W'bal; air density from altitude (ISA);
-        tyre grip mu = 0.6 for the cornering limit (a cautious dry-road
-        value for a bicycle); no wind unless given.
+        wheels of 0.311 m radius (I / r^2 = 1.45 kg) from Martin et al. 1998
+        (`pacing.constants`); a standing start; Skiba's W'bal; air density
+        from altitude (ISA); tyre grip mu = 0.6 for the cornering limit (a
+        cautious dry-road value for a bicycle); no wind unless given.
         """
-        values = dict(inertia=True, wheel_inertia_kg=0.14 / 0.311**2, start_speed_ms=0.0, efficiency=0.976,
-                      fatigue="wbal", air_density="altitude", grip=0.6, name="realistic")
+        values = dict(inertia=True, wheel_inertia_kg=WHEEL_MASS_EQUIVALENT_KG, start_speed_ms=0.0,
+                      efficiency=DRIVETRAIN_EFFICIENCY, fatigue="wbal", air_density="altitude", grip=0.6,
+                      name="realistic")
+        cls.check_keys(changes)
         values.update(changes)
         return cls(**values)
-
-    def replace(self, **changes) -> "Model":
-        return dataclasses.replace(self, **changes)
 
     @property
     def is_report(self) -> bool:
@@ -163,70 +162,45 @@ class Model:
         return self.grip is not None or self.max_speed_ms is not None
 
     def to_dict(self) -> dict:
-        out = dataclasses.asdict(self)
+        out = super().to_dict()
         for key in ("wind_speed_ms", "wind_from_deg"):
             if isinstance(out[key], tuple):
+                out[key] = list(out[key])
+        return out
+
+    def describe(self) -> dict:
+        """`to_dict` with per-segment wind shortened, for summaries."""
+        out = self.to_dict()
+        for key in ("wind_speed_ms", "wind_from_deg"):
+            if isinstance(out[key], list):
                 out[key] = f"per segment ({len(out[key])} values)"
         return out
 
 
+#: Model presets by name (the CLI's ``--model``).
 PRESETS = {"report": Model.report, "realistic": Model.realistic}
 
 
 def get_model(name: str) -> Model:
+    """The preset model called `name`."""
     try:
         return PRESETS[name]()
-    except KeyError:
+    except (KeyError, TypeError):
         raise InputError(f"unknown model preset {name!r}; expected one of {', '.join(PRESETS)}") from None
 
 
-def air_density(elevation_m, *, temperature_c=None, pressure_pa=None, reference_m=0.0):
-    """Air density [kg/m^3] at `elevation_m` by the barometric formula.
+def make_model(preset: str | Model | None = "report", **changes) -> Model:
+    """A model from a preset (or a `Model`) with some fields changed.
 
-    Temperature [deg C] and pressure [Pa] are given at `reference_m` [m];
-    where absent, the International Standard Atmosphere's values there.
-    Dry air, troposphere (linear lapse rate 6.5 K/km).
+    The name becomes ``custom`` when the report's model is changed, so a
+    summary never calls a changed model "report".  Unknown fields are an
+    `InputError` naming them.
     """
-    g0, molar = 9.80665, 0.0289644
-    exponent = g0 * molar / (8.31446 * LAPSE_RATE)
-    t_ref = ISA_T0_K - LAPSE_RATE * reference_m if temperature_c is None else temperature_c + 273.15
-    p_ref = ISA_P0_PA * (1 - LAPSE_RATE * reference_m / ISA_T0_K) ** exponent if pressure_pa is None else pressure_pa
-    t = t_ref - LAPSE_RATE * (np.asarray(elevation_m, dtype=float) - reference_m)
-    p = p_ref * (t / t_ref) ** exponent
-    return p / (R_DRY_AIR * t)
-
-
-def wind_components(heading_rad, wind_speed_ms, wind_from_deg):
-    """Headwind and crosswind [m/s] on segments with `heading_rad` (clockwise from north).
-
-    The headwind is the wind's component against the direction of travel,
-    ``W cos(from - heading)``; the crosswind the component across it.
-    """
-    rel = np.deg2rad(np.asarray(wind_from_deg, dtype=float)) - np.asarray(heading_rad, dtype=float)
-    w = np.asarray(wind_speed_ms, dtype=float)
-    return w * np.cos(rel), w * np.sin(rel)
-
-
-def turn_radius_m(course, window_m: float = 15.0) -> np.ndarray:
-    """Radius of the x, y polyline at each point [m] (inf on a straight).
-
-    The circumradius of the points `window_m` before and after each point
-    along the horizontal distance, so that the radius does not depend on the
-    point spacing.  The end points get the radius of their neighbours.
-    """
-    s = np.concatenate([[0.0], np.cumsum(course.horizontal_m)])
-    x, y = course.x_m, course.y_m
-    a_s, b_s = np.clip(s - window_m, 0, s[-1]), np.clip(s + window_m, 0, s[-1])
-    ax, ay = np.interp(a_s, s, x), np.interp(a_s, s, y)
-    bx, by = np.interp(b_s, s, x), np.interp(b_s, s, y)
-    la = np.hypot(x - ax, y - ay)
-    lb = np.hypot(bx - x, by - y)
-    lc = np.hypot(bx - ax, by - ay)
-    cross = np.abs((x - ax) * (by - ay) - (y - ay) * (bx - ax))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        radius = la * lb * lc / (2.0 * cross)
-    radius[~np.isfinite(radius) | (cross <= 1e-9 * np.maximum(la * lb, 1e-300))] = np.inf
-    return radius
+    base = preset if isinstance(preset, Model) else get_model("report" if preset is None else preset)
+    if not changes:
+        return base
+    changes.setdefault("name", base.name if base.name != "report" else "custom")
+    return base.replace(**changes)
 
 
 def segment_inputs(course, rider, model: Model) -> dict:
@@ -235,7 +209,7 @@ def segment_inputs(course, rider, model: Model) -> dict:
     Returns
     -------
     dict
-        ``distance_m``, ``slope``, ``rho_kg_m3`` (per segment),
+        ``distance_m``, ``grade``, ``rho_kg_m3`` (per segment),
         ``headwind_ms``, ``crosswind_ms`` (per segment), ``vmax_point_ms``
         (n + 1 points, inf where unlimited), ``vmax_segment_ms`` (n).
     """
@@ -256,35 +230,6 @@ def segment_inputs(course, rider, model: Model) -> dict:
         vmax = np.sqrt(model.grip * rider.g_ms2 * turn_radius_m(course, model.curvature_window_m))
     if model.max_speed_ms is not None:
         vmax = np.minimum(vmax, model.max_speed_ms)
-    return {"distance_m": course.distance_m, "slope": course.slope, "rho_kg_m3": rho,
+    return {"distance_m": course.distance_m, "grade": course.grade, "rho_kg_m3": rho,
             "headwind_ms": head, "crosswind_ms": cross, "vmax_point_ms": vmax,
             "vmax_segment_ms": np.minimum(vmax[:-1], vmax[1:])}
-
-
-def read_wind_csv(path, n_segments: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per-segment wind from a CSV with header ``wind_speed_ms,wind_from_deg``."""
-    import csv
-    from pathlib import Path
-
-    path = Path(path)
-    try:
-        rows = [r for r in csv.reader(path.read_text(encoding="utf-8-sig").splitlines()) if r]
-    except FileNotFoundError:
-        raise InputError(f"{path}: wind file not found") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a UTF-8 text wind file") from None
-    if not rows or [h.strip() for h in rows[0]] != ["wind_speed_ms", "wind_from_deg"]:
-        raise InputError(f"{path}: row 1: expected the header 'wind_speed_ms,wind_from_deg'")
-    values = []
-    for i, row in enumerate(rows[1:], start=2):
-        try:
-            w, d = (float(c) for c in row)
-        except ValueError:
-            raise InputError(f"{path}: row {i}: expected two numbers, got {','.join(row)!r}") from None
-        if not (math.isfinite(w) and math.isfinite(d)) or w < 0:
-            raise InputError(f"{path}: row {i}: wind speed must be finite and >= 0, direction finite")
-        values.append((w, d))
-    if len(values) != n_segments:
-        raise InputError(f"{path}: {len(values)} rows of wind for a course of {n_segments} segments")
-    arr = np.array(values)
-    return arr[:, 0], arr[:, 1]

@@ -43,10 +43,10 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 
 
 def write_json_atomic(path: str | Path, obj) -> Path:
-    return write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False, default=_plain) + "\n")
+    return write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False, default=plain) + "\n")
 
 
-def _plain(obj):
+def plain(obj):
     """JSON fallback for numpy scalars and arrays."""
     import numpy as np
 
@@ -59,12 +59,16 @@ def _plain(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def write_result(result, out_dir: str | Path) -> list[Path]:
-    """Write ``segments.csv`` and ``summary.json`` of a `Result` into `out_dir`."""
+def write_result(result, out_dir: str | Path, *, plan=None) -> list[Path]:
+    """Write ``segments.csv`` and ``summary.json`` of a `Result` (and ``plan.csv`` of `plan`) into `out_dir`."""
     out_dir = Path(out_dir)
     frame = result.to_frame()
     written = [
         write_text_atomic(out_dir / "segments.csv", frame.to_csv(index=False, float_format="%.10g")),
         write_json_atomic(out_dir / "summary.json", result.summary()),
     ]
+    if plan is not None:
+        from .plan import write_plan
+
+        written.append(write_plan(plan, out_dir / "plan.csv"))
     return written

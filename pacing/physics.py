@@ -4,7 +4,7 @@ The report's equation (7), with no acceleration and no wind::
 
     P = m g (c_r + s) v + 1/2 rho c_wA v^3
 
-For P > 0 the cubic has exactly one positive root for every slope s: the
+For P > 0 the cubic has exactly one positive root for every grade s: the
 polynomial is negative at v = 0 and, whatever the sign of its linear
 coefficient, crosses zero once on v > 0.  For P = 0 it has a positive root
 only on a descent steeper than the rolling resistance (s < -c_r), the
@@ -47,7 +47,7 @@ def depressed_cubic_root(a, b, power_w):
     Speed: t(c) is evaluated in float32 (numpy's float32 transcendentals
     are SIMD, 5-15x faster than float64), for every element and every branch,
     and the right branch is picked by multiplying with 0/1 masks (exact,
-    and unlike ``np.where`` free of branch mispredictions on mixed slopes).
+    and unlike ``np.where`` free of branch mispredictions on mixed grades).
     The float32 guess is good to ~2e-6 relative for c <= 1e30.  Two Newton
     steps in float64 then give full double precision: at the largest root
     ``v^2 >= -p``, so the relative error obeys ``e' <= 3 v^2 e^2 / (3 v^2 + p)
@@ -133,15 +133,15 @@ def depressed_cubic_root(a, b, power_w):
     return v.reshape(shape)
 
 
-def speed_from_power(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_ms2=9.81):
-    """Steady speed [m/s] at power `power_w` [W] on slope `slope` [-].
+def speed_from_power(power_w, grade, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_ms2=9.81):
+    """Steady speed [m/s] at power `power_w` [W] on grade `grade` [-].
 
     Parameters
     ----------
     power_w : array_like
         Power at the wheel [W], >= 0.
-    slope : array_like
-        Slope s [-] (the report's tan of the road angle).
+    grade : array_like
+        Grade s [-] (the report's tan of the road angle).
     mass_kg, crr, cda_m2, rho_kg_m3, g_ms2 : float or array_like
         Total mass [kg], rolling coefficient [-], drag area [m^2], air
         density [kg/m^3], gravity [m/s^2].
@@ -154,14 +154,14 @@ def speed_from_power(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_m
     Raises
     ------
     InputError
-        For negative or non-finite power, a non-finite slope, or a segment
+        For negative or non-finite power, a non-finite grade, or a segment
         where the rider would stop (zero power where gravity does not beat
         rolling resistance); the message names the first such segment
         (1-based).  Also for non-positive mass, gravity, drag area or air
         density.
     """
     power = np.asarray(power_w, dtype=float)
-    s = np.asarray(slope, dtype=float)
+    s = np.asarray(grade, dtype=float)
     shape = np.broadcast_shapes(power.shape, s.shape)
     if not (np.isfinite(power).all() and (power >= 0).all()):
         flat_p = np.ravel(np.broadcast_to(power, shape))
@@ -170,7 +170,7 @@ def speed_from_power(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_m
     if not np.isfinite(s).all():
         flat_s = np.ravel(np.broadcast_to(s, shape))
         i = int(np.argmax(~np.isfinite(flat_s)))
-        raise InputError(f"segment {i + 1}: slope must be finite, got {float(flat_s[i])!r}")
+        raise InputError(f"segment {i + 1}: grade must be finite, got {float(flat_s[i])!r}")
     a = 0.5 * np.asarray(rho_kg_m3, dtype=float) * np.asarray(cda_m2, dtype=float)
     mg = np.asarray(mass_kg, dtype=float) * np.asarray(g_ms2, dtype=float)
     if not (np.isfinite(a).all() and np.isfinite(mg).all() and (a > 0).all() and (mg > 0).all()):
@@ -181,28 +181,28 @@ def speed_from_power(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_m
         i = int(np.argmax(~(v > 0).ravel()))
         pw = np.ravel(np.broadcast_to(power, v.shape))[i]
         sl = np.ravel(np.broadcast_to(s, v.shape))[i]
-        raise InputError(f"segment {i + 1}: the rider would stop: power {pw:g} W on slope {sl:.6g}, "
+        raise InputError(f"segment {i + 1}: the rider would stop: power {pw:g} W on grade {sl:.6g}, "
                          "not a descent steep enough to overcome rolling resistance")
     return v
 
 
-def power_from_speed(speed_ms, slope, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_ms2=9.81):
-    """Power [W] needed to hold `speed_ms` [m/s] on `slope` [-], eq. (7).
+def power_from_speed(speed_ms, grade, *, mass_kg, crr, cda_m2, rho_kg_m3=1.2, g_ms2=9.81):
+    """Power [W] needed to hold `speed_ms` [m/s] on `grade` [-], eq. (7).
 
     May be negative on a descent: the rider would have to brake.
     """
     v = np.asarray(speed_ms, dtype=float)
-    s = np.asarray(slope, dtype=float)
+    s = np.asarray(grade, dtype=float)
     return mass_kg * g_ms2 * (crr + s) * v + 0.5 * rho_kg_m3 * cda_m2 * v**3
 
 
-def rider_speed(power_w, slope, rider):
+def rider_speed(power_w, grade, rider):
     """`speed_from_power` with the physics fields of a `Rider`."""
-    return speed_from_power(power_w, slope, mass_kg=rider.mass_kg, crr=rider.crr, cda_m2=rider.cda_m2,
+    return speed_from_power(power_w, grade, mass_kg=rider.mass_kg, crr=rider.crr, cda_m2=rider.cda_m2,
                             rho_kg_m3=rider.rho_kg_m3, g_ms2=rider.g_ms2)
 
 
-def rider_power(speed_ms, slope, rider):
+def rider_power(speed_ms, grade, rider):
     """`power_from_speed` with the physics fields of a `Rider`."""
-    return power_from_speed(speed_ms, slope, mass_kg=rider.mass_kg, crr=rider.crr, cda_m2=rider.cda_m2,
+    return power_from_speed(speed_ms, grade, mass_kg=rider.mass_kg, crr=rider.crr, cda_m2=rider.cda_m2,
                             rho_kg_m3=rider.rho_kg_m3, g_ms2=rider.g_ms2)

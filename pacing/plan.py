@@ -41,7 +41,7 @@ segment's time at a row edge; the totals stay exact.)
 * ``expected_speed_kmh`` is distance over time of the row (the mean speed
   a bike computer shows), not the mean of the segment speeds.
 * ``grade_pct`` is the elevation change over the horizontal distance of the
-  row [%], the same rise-over-run as the segments' slope.
+  row [%], the same rise-over-run as the segments' grade.
 * ``exertion_end`` is the exertion at the end of the row, interpolated
   linearly inside a split segment (exact unless the exertion reaches its
   floor of 0 inside that segment, where it is an upper bound).
@@ -100,14 +100,8 @@ def terrain_sections(course, *, climb_grade: float = CLIMB_GRADE, min_length_m: 
 
     Why 300 m: it is 30 s at 40 km/h, about the shortest effort a rider can
     hold to a number on a power meter that averages over 3-10 s; and riding
-    the sections' targets must keep the optimum's gain.  On the proxy
-    course (rider ``ecmi2009``), riding the NLP plan's targets
-    (`plan_power` and `simulate`) keeps 150 s of its 174 s gain over
-    constant critical power with 300 m sections (58 rows), 117 s with
-    500 m (45 rows) and 79 s with 800 m; a per-km plan keeps only 32 s,
-    because its rows mix 0 W descents with pedalled flats.  On the real
-    course of ``notebooks/03-real-course.ipynb``: 91 s of 169 s with 300 m,
-    66 s with 500 m, 30 s per km.
+    the sections' targets must keep the optimum's gain (``docs/validation.md``
+    measures how much of it they keep).
 
     Section edges are segment ends, so the terrain is never cut inside a
     straight piece of road.
@@ -138,7 +132,7 @@ def terrain_sections(course, *, climb_grade: float = CLIMB_GRADE, min_length_m: 
 
     # 1.-2. runs of segments of one kind: [start point, end point, kind]
     sections = []
-    for i, g in enumerate(course.slope):
+    for i, g in enumerate(course.grade):
         k = _kind(g, climb_grade)
         if sections and sections[-1][2] == k:
             sections[-1][1] = i + 1

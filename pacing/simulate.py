@@ -11,10 +11,10 @@ from .fatigue import cumulative_exertion, rider_exertion_rate
 from .physics import rider_speed
 from .result import Result
 from .rider import Rider
+from .validate import check_array
 
 
-def simulate(course: Course, rider: Rider, power_w, *, model=None, method: str = "simulate",
-             **result_fields) -> Result:
+def simulate(course: Course, rider: Rider, power_w, *, model=None) -> Result:
     """Ride `course` at `power_w` [W] (scalar or one value per segment).
 
     With the report's model (``model=None`` or ``Model()``): speed per
@@ -22,6 +22,12 @@ def simulate(course: Course, rider: Rider, power_w, *, model=None, method: str =
     the Lindley recursion of ``R(P_i) t_i`` (eqs. 11-12).  Any other
     `pacing.model.Model` adds acceleration, wind, W'bal, efficiency, air
     density and braking (`pacing.dynamics`).
+
+    Returns
+    -------
+    Result
+        ``method="simulate"``; solvers return a copy with their own method
+        and status (`Result.replace`).
 
     Raises
     ------
@@ -37,18 +43,14 @@ def simulate(course: Course, rider: Rider, power_w, *, model=None, method: str =
     if power.shape != (n,):
         raise InputError(f"power has {power.size} values but the course {course.name!r} has {n} segments")
     if model is None or model.is_report:
-        speed = rider_speed(power, course.slope, rider)
+        speed = rider_speed(power, course.grade, rider)
         t = course.distance_m / speed
         exertion = cumulative_exertion(rider_exertion_rate(power, rider) * t)
         series = {}
     else:
         speed, t, exertion, series = _simulate_model(course, rider, power, model)
-    result_fields.setdefault("wall_time_s", time.perf_counter() - t0)
-    result = Result(course=course, rider=rider, power_w=power, speed_ms=speed, time_s=t,
-                    exertion=exertion, method=method, series=series, **result_fields)
-    if model is not None:
-        result.extras.setdefault("model", model.name)
-    return result
+    return Result(course=course, rider=rider, power_w=power, speed_ms=speed, time_s=t, exertion=exertion,
+                  method="simulate", series=series, model=model, wall_time_s=time.perf_counter() - t0)
 
 
 def _simulate_model(course, rider, power, model):
@@ -56,9 +58,7 @@ def _simulate_model(course, rider, power, model):
     from .fatigue import wbal_exertion
     from .model import segment_inputs
 
-    if np.any(~np.isfinite(power)) or np.any(power < 0):
-        i = int(np.argmax(~np.isfinite(power) | (power < 0)))
-        raise InputError(f"segment {i + 1}: power must be finite and non-negative, got {power[i]!r}")
+    check_array(power, "power_w", low=0)
     inputs = segment_inputs(course, rider, model)
     out = (simulate_inertia if model.inertia else simulate_steady)(power, inputs, rider, model)
     t = out["time_s"]

@@ -89,25 +89,25 @@ class Physics:
     def of(cls, rider):
         return cls(*(float(getattr(rider, k)) for k in cls.__dataclass_fields__))
 
-    def power(self, v, slope):
+    def power(self, v, grade):
         """P(v) = 1/2 rho cwA v^3 + m g (cr + s) v [W]."""
-        return 0.5 * self.rho_kg_m3 * self.cda_m2 * v**3 + self.mass_kg * self.g_ms2 * (self.crr + slope) * v
+        return 0.5 * self.rho_kg_m3 * self.cda_m2 * v**3 + self.mass_kg * self.g_ms2 * (self.crr + grade) * v
 
     def rate(self, p):
         """R(P) = (Pm - P0)(P - P0) / (A (Pm - P)) [1/s]."""
         return (self.pmax_w - self.cp_w) * (p - self.cp_w) / (self.awc_j * (self.pmax_w - p))
 
-    def speed(self, p, slope):
+    def speed(self, p, grade):
         """The speed at power p >= 0 [m/s]: the largest root of P(v) = p (0 if none is positive).
 
         P(v)/v is increasing, so above the point where P turns positive P is
         increasing; bracket [v0, v0 + 200] with v0 = the positive zero of P.
         """
-        p, slope = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(slope, dtype=float))
-        b = self.mass_kg * self.g_ms2 * (self.crr + slope)
+        p, grade = np.broadcast_arrays(np.asarray(p, dtype=float), np.asarray(grade, dtype=float))
+        b = self.mass_kg * self.g_ms2 * (self.crr + grade)
         a = 0.5 * self.rho_kg_m3 * self.cda_m2
         v0 = np.sqrt(np.maximum(-b / a, 0.0))
-        v = _bisect(lambda v: self.power(v, slope) - p, v0, v0 + 200.0)
+        v = _bisect(lambda v: self.power(v, grade) - p, v0, v0 + 200.0)
         return np.where(p > 0, v, v0)
 
 
@@ -116,8 +116,8 @@ class ExertionDP:
 
     Parameters
     ----------
-    distance_m, slope : array_like
-        Segments: length d_i [m] and slope s_i [-].
+    distance_m, grade : array_like
+        Segments: length d_i [m] and grade s_i [-].
     rider : pacing.Rider (or anything with its fields)
     p_min_w, p_max_w : float
         Power bounds [W] (the NLP's defaults: 0 and 0.95 Pm).
@@ -125,9 +125,9 @@ class ExertionDP:
         M, the number of exertion steps on [0, 1].
     """
 
-    def __init__(self, distance_m, slope, rider, p_min_w=0.0, p_max_w=None, grid=2000):
+    def __init__(self, distance_m, grade, rider, p_min_w=0.0, p_max_w=None, grid=2000):
         self.d = np.asarray(distance_m, dtype=float)
-        self.s = np.asarray(slope, dtype=float)
+        self.s = np.asarray(grade, dtype=float)
         self.ph = Physics.of(rider)
         self.p_min_w = float(p_min_w)
         self.p_max_w = 0.95 * self.ph.pmax_w if p_max_w is None else float(p_max_w)

@@ -30,8 +30,8 @@ from pacing.physics import rider_speed
 
 
 def calculate_trackdata(course):
-    """n, d, slope and "angles < 0" of the course (``calculate_trackdata``)."""
-    return course.n_segments, course.distance_m, course.slope, course.rise_m < 0
+    """n, d, grade and "angles < 0" of the course (``calculate_trackdata``)."""
+    return course.n_segments, course.distance_m, course.grade, course.rise_m < 0
 
 
 def vel_i(P, s, rider):
@@ -39,9 +39,9 @@ def vel_i(P, s, rider):
     return rider_speed(np.array([P]), np.array([s]), rider)[0]
 
 
-def calculate_data(P, d, slope, rider):
+def calculate_data(P, d, grade, rider):
     """Speeds and times of all intervals (``calculate_data``)."""
-    v = rider_speed(P, slope, rider)
+    v = rider_speed(P, grade, rider)
     t = d / v
     return t, v
 
@@ -69,18 +69,18 @@ def distribute_power(P, deltaP, course, rider, nloops, seed, Pd, trace=None):
     T = math.inf
     Pbest = None
     best_loop = None
-    n, d, slope, down = calculate_trackdata(course)
+    n, d, grade, down = calculate_trackdata(course)
     P = np.array(P, dtype=float)
     if P.ndim == 0:
         P = np.full(n, float(P))
     if Pd == 0:  # (3)
-        down = down & (rider.crr + slope < 0)
+        down = down & (rider.crr + grade < 0)
     P[down] = Pd
     Pinit = P.copy()
     rng = np.random.default_rng(seed)
     out = {"loop_times_s": [], "loop_steps": [], "loop_ends": [], "draws": 0}
 
-    t, v = calculate_data(Pinit, d, slope, rider)
+    t, v = calculate_data(Pinit, d, grade, rider)
     if is_exhaustion(Pinit, P0, Pm, t, KR):  # (13)
         out.update(best_power_w=None, best_time_s=float(np.sum(t)), best_loop=None)
         return out
@@ -92,12 +92,12 @@ def distribute_power(P, deltaP, course, rider, nloops, seed, Pd, trace=None):
         end = None
         steps = 0
         t_old = np.nan
-        t, v = calculate_data(P, d, slope, rider)
+        t, v = calculate_data(P, d, grade, rider)
         allowedPoints = list(range(n))
         I = None
         while not exhausted:
             # calculate prob. dist.
-            t2, _ = calculate_data(P + deltaP, d, slope, rider)
+            t2, _ = calculate_data(P + deltaP, d, grade, rider)
             gains = t[allowedPoints] - t2[allowedPoints]
             allowP = np.sum(gains)
             if not allowP > 0:  # (9)
@@ -121,7 +121,7 @@ def distribute_power(P, deltaP, course, rider, nloops, seed, Pd, trace=None):
                         continue
                     t_old = t.copy()
                     P[I] = P[I] + deltaP
-                    v[I] = vel_i(P[I], slope[I], rider)
+                    v[I] = vel_i(P[I], grade[I], rider)
                     t[I] = d[I] / v[I]
                     chosen = True
                     break

@@ -122,7 +122,7 @@ method = "heuristic"
     assert first.rider_label == "ecmi2009[cp_w=400,mass_kg=75]"
     anna = m.cases[-1]
     assert anna.rider_label == "anna" and anna.rider["mass_kg"] == 72.0 and anna.rider["cp_w"] == 435.0
-    assert anna.options == {"rng": 2009}  # the heuristic is random: a batch fixes its seed
+    assert anna.options == {}  # the heuristic is random: HeuristicOptions fixes its seed (2009) by default
     # the same manifest gives the same ids; a changed rider changes only its own cases' ids
     again = load_manifest(m.path)
     assert [c.id for c in again.cases] == [c.id for c in m.cases]
@@ -170,7 +170,7 @@ BAD_MANIFESTS = [
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['nlp']\n"
      "sweep = {cp_w = ['a']}", "must be a finite number"),
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['nlp']\n"
-     "options = {nlp = {tolerance = 1e-6}}", "unknown key(s) tolerance"),
+     "options = {nlp = {tolerance = 1e-6}}", "unknown nlp option 'tolerance'"),
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['nlp']\n"
      "options = {tol = 1e-6}", "'tol' is not a method"),
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['nlp']\n"
@@ -178,9 +178,9 @@ BAD_MANIFESTS = [
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['heuristic']\n"
      "options = {heuristic = {loops = 2.5}}", "loops must be an integer"),
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['nlp']\n"
-     "options = {nlp = {warm_start = 'random'}}", "warm_start must be one of"),
+     "options = {nlp = {warm_start = 'random'}}", "warm_start must be 'constant', 'heuristic' or a Result"),
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2008']\nmethods = ['nlp']", "unknown rider preset 'ecmi2008'"),
-    ("[[product]]\ncourses = ['c.csv']\nriders = [{cp = 400}]\nmethods = ['nlp']", "unknown key(s) cp"),
+    ("[[product]]\ncourses = ['c.csv']\nriders = [{cp = 400}]\nmethods = ['nlp']", "unknown rider field 'cp'"),
     ("[[product]]\ncourses = ['c.csv']\nriders = [{cp_w = '400'}]\nmethods = ['nlp']", "cp_w: must be a finite number"),
     ("[[product]]\ncourses = [{file = 'c.csv'}]\nriders = ['ecmi2009']\nmethods = ['nlp']", "unknown key(s) file"),
     ("[batch]\nchunk_size = 0\n[[case]]\ncourse = 'c.csv'\nrider = 'ecmi2009'\nmethod = 'nlp'", "chunk_size"),
@@ -236,7 +236,7 @@ def test_results_table(reference, coarse):
         # the gain is over constant critical power, simulated independently here (same model, so 1e-12)
         constant = simulate(course, rider, rider.cp_w).total_time_s
         assert math.isclose(float(r["constant_time_s"]), constant, rel_tol=1e-12)
-        assert math.isclose(float(r["gain_s"]), constant - float(r["time_s"]), rel_tol=1e-9, abs_tol=1e-9)
+        assert math.isclose(float(r["gain_s"]), constant - float(r["total_time_s"]), rel_tol=1e-9, abs_tol=1e-9)
         if r["method"] == "constant":
             assert float(r["gain_s"]) == 0.0
         else:
@@ -321,7 +321,7 @@ options = {power_w = 1200}
     assert no_file["status"] == "error" and "rider file not found" in no_file["message"]
     exhausted = table[(str(coarse), "ecmi2009", "constant")]
     assert exhausted["status"] == "failed" and "exhausts the rider" in exhausted["message"]
-    assert exhausted["time_s"] == ""  # no time for a plan the solver does not vouch for
+    assert exhausted["total_time_s"] == ""  # no time for a plan the solver does not vouch for
     # the missing course appears: a rerun solves it (a new id: the file is part of the inputs)
     (tmp_path / "missing.csv").write_bytes(coarse.read_bytes())
     status, stdout, _ = run_cli(capsys, "batch", manifest, "--out", tmp_path / "out", "--jobs", "1", "--quiet")
@@ -341,7 +341,7 @@ options = {{heuristic = {{loops = 2}}}}
     for name in ("a", "b"):
         assert main(["batch", str(manifest), "--out", str(tmp_path / name), "--jobs", "1", "--quiet"]) == 0
     assert without_wall_time(tmp_path / "a" / "results.csv") == without_wall_time(tmp_path / "b" / "results.csv")
-    assert {r["options"] for r in rows(tmp_path / "a" / "results.csv")} == {'{"loops":2,"rng":2009}'}
+    assert {r["options"] for r in rows(tmp_path / "a" / "results.csv")} == {'{"loops":2}'}
 
 
 # ---------------------------------------------------------------------------

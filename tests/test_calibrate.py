@@ -36,7 +36,7 @@ def profile(x):
     return 400.0 + sum(a * np.sin(2 * np.pi * x / w + p) for a, w, p in _WAVES)
 
 
-def slope(x):
+def grade(x):
     return sum(a * 2 * np.pi / w * np.cos(2 * np.pi * x / w + p) for a, w, p in _WAVES)
 
 
@@ -53,7 +53,7 @@ def synthetic_ride(cda=CDA, crr=CRR, mass=MASS, duration_s=3600.0, rng=None, sig
 
     def rhs(t, y):
         x, v = y
-        resist = power_from_speed(v, slope(x), mass_kg=mass, crr=crr, cda_m2=cda, rho_kg_m3=air_density(profile(x)))
+        resist = power_from_speed(v, grade(x), mass_kg=mass, crr=crr, cda_m2=cda, rho_kg_m3=air_density(profile(x)))
         if brake is not None and brake[0] <= t < brake[1]:
             resist = resist + brake[2] * v
         return [v, (EFFICIENCY * power(t) - resist) / (m_eff * v)]
@@ -93,7 +93,7 @@ def noisy_ride():
 
 # -- recovery of known values ----------------------------------------------------------
 def test_synthetic_profile_is_a_hilly_ride(clean_ride):
-    assert np.abs(slope(clean_ride.distance_m)).max() > 0.08
+    assert np.abs(grade(clean_ride.distance_m)).max() > 0.08
     assert clean_ride.speed_ms.min() > 1.0 and clean_ride.speed_ms.max() > 15.0
 
 

@@ -90,9 +90,9 @@ def test_missing_track_and_folder(capsys, tmp_path):
 @pytest.mark.parametrize("text, needles", [
     ("cp_w = 1234\n", ["critical power", "below maximum power"]),
     ("cp_w = 1300\npmax_w = 1234\n", ["critical power"]),
-    ("mass_kg = -80\n", ["mass_kg must be positive"]),
-    ("mass_kg = nan\n", ["mass_kg must be finite"]),
-    ("mass = 70\n", ["unknown rider field(s) mass"]),
+    ("mass_kg = -80\n", ["mass_kg must be in [10, 300] kg"]),
+    ("mass_kg = nan\n", ["mass_kg must be a finite number"]),
+    ("mass = 70\n", ["unknown rider field 'mass'"]),
     ('preset = "pro"\n', ["unknown rider preset 'pro'"]),
     ("mass_kg = = 3\n", ["not a valid TOML"]),
 ])
@@ -113,10 +113,10 @@ def test_missing_rider_and_unknown_preset(capsys, tmp_path):
 
 @pytest.mark.parametrize("content, needles", [
     ("power_w\n300\n300\n", ["2 powers for a course of 3 segments"]),
-    ("power_w\n300\n300\n300\n300\n", ["4 powers for a course of 3 segments"]),
+    ("power_w\n300\n300\n300\n300\n", ["more than 3 powers for a course of 3 segments"]),
     ("power\n300\n300\n300\n", ["row 1", "header 'power_w'"]),
-    ("", ["row 1", "header 'power_w'"]),
-    ("power_w\n300\nabc\n300\n", ["row 3", "'abc' is not a finite number"]),
+    ("", ["empty power file"]),
+    ("power_w\n300\nabc\n300\n", ["row 3", "'abc' is not a number"]),
     ("power_w\n300\nnan\n300\n", ["row 3", "not a finite number"]),
     ("power_w\n300\n300,1\n300\n", ["row 3"]),
 ])
@@ -157,15 +157,15 @@ def test_report_timing_from_the_command_line(capsys):
     status, out, err = run(capsys, "simulate", PROXY, "--power", "435", "--json")
     assert status == 0 and err == ""
     summary = json.loads(out)
-    assert abs(summary["time_s"] - 5350) <= 1.0  # report: 1h29m10s, whole seconds
-    for key in ("time_s", "distance_m", "avg_speed_kmh", "avg_power_w", "final_exertion", "max_exertion",
+    assert abs(summary["total_time_s"] - 5350) <= 1.0  # report: 1h29m10s, whole seconds
+    for key in ("total_time_s", "distance_m", "avg_speed_kmh", "avg_power_w", "final_exertion", "max_exertion",
                 "segments"):
         assert key in summary
     course = read_course(PROXY)
     assert summary["segments"] == course.n_segments
     assert summary["distance_m"] == pytest.approx(course.length_m, rel=1e-12)
     # consistency of the summary with itself, from first principles
-    assert summary["avg_speed_kmh"] == pytest.approx(summary["distance_m"] / summary["time_s"] * 3.6, rel=1e-12)
+    assert summary["avg_speed_kmh"] == pytest.approx(summary["distance_m"] / summary["total_time_s"] * 3.6, rel=1e-12)
     assert summary["avg_power_w"] == pytest.approx(435.0, rel=1e-12)  # constant power: any average is 435
     # at critical power R = 0: no exertion anywhere
     assert summary["final_exertion"] == 0.0 and summary["max_exertion"] == 0.0
@@ -187,7 +187,7 @@ def test_out_dir_files(capsys, tmp_path):
     assert summary == json.loads(out)
     with (out_dir / "segments.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    for col in ("distance_m", "slope", "power_w", "speed_ms", "time_s", "exertion"):
+    for col in ("distance_m", "grade", "power_w", "speed_ms", "time_s", "exertion"):
         assert col in rows[0]
     course = read_course(PROXY)
     assert len(rows) == course.n_segments
@@ -197,7 +197,7 @@ def test_out_dir_files(capsys, tmp_path):
     # written with 10 significant digits: the arrays agree to that, t = d / v holds
     np.testing.assert_allclose(dist, course.distance_m, rtol=1e-9)
     np.testing.assert_allclose(time, dist / speed, rtol=1e-9)
-    assert time.sum() == pytest.approx(summary["time_s"], rel=1e-9)
+    assert time.sum() == pytest.approx(summary["total_time_s"], rel=1e-9)
     assert {float(r["power_w"]) for r in rows} == {300.0}
     # below critical power the rider only recovers from zero: E stays 0
     assert max(float(r["exertion"]) for r in rows) == 0.0
@@ -218,14 +218,14 @@ def test_power_csv_equals_scalar(capsys, tmp_path):
 
 def test_power_csv_varying(capsys, tmp_path):
     course, rider = read_course(PROXY), get_preset("ecmi2009")
-    power = np.where(course.slope > 0, 500.0, 380.0)
+    power = np.where(course.grade > 0, 500.0, 380.0)
     f = tmp_path / "p.csv"
     f.write_text("power_w\n" + "\n".join(f"{p:g}" for p in power) + "\n")
     status, out, _ = run(capsys, "simulate", PROXY, "--power", f, "--json")
     assert status == 0
     want = simulate(course, rider, power)
     # the CLI and the library run the same numbers
-    assert json.loads(out)["time_s"] == want.total_time_s
+    assert json.loads(out)["total_time_s"] == want.total_time_s
     assert json.loads(out)["max_exertion"] == want.max_exertion
 
 

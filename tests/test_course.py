@@ -15,15 +15,15 @@ from pacing import Course, InputError, read_course
 
 def test_3_4_5_segment_by_hand():
     # horizontal run 4 m, rise 3 m: path length 5 m, angle asin(3/5),
-    # report slope tan(asin(3/5)) = (3/5) / (4/5) = 3/4, sine 3/5
+    # report grade tan(asin(3/5)) = (3/5) / (4/5) = 3/4, sine 3/5
     pts = [[0, 0, 0], [4, 0, 3]]
     c = Course.from_points(pts)
     assert c.distance_m.tolist() == [5.0]
     assert c.horizontal_m.tolist() == [4.0]
     assert c.rise_m.tolist() == [3.0]
-    assert c.slope[0] == pytest.approx(0.75, rel=1e-15)
-    assert Course.from_points(pts, slope_method="rise_over_run").slope[0] == 0.75
-    assert Course.from_points(pts, slope_method="sine").slope[0] == pytest.approx(0.6, rel=1e-15)
+    assert c.grade[0] == pytest.approx(0.75, rel=1e-15)
+    assert Course.from_points(pts, grade_method="rise_over_run").grade[0] == 0.75
+    assert Course.from_points(pts, grade_method="sine").grade[0] == pytest.approx(0.6, rel=1e-15)
 
 
 def test_report_slope_equals_matlab_formula_and_rise_over_run():
@@ -37,19 +37,19 @@ def test_report_slope_equals_matlab_formula_and_rise_over_run():
     h = -np.diff(pts[:, 2])
     matlab = np.tan(np.arcsin(-h / d))
     np.testing.assert_allclose(report.distance_m, d, rtol=1e-15)
-    np.testing.assert_allclose(report.slope, matlab, rtol=1e-15)
+    np.testing.assert_allclose(report.grade, matlab, rtol=1e-15)
     # tan(asin(dz/d)) is rise over horizontal run: the same number, to rounding
-    ror = Course.from_points(pts, slope_method="rise_over_run").slope
-    np.testing.assert_allclose(report.slope, ror, rtol=1e-12, atol=1e-15)
+    ror = Course.from_points(pts, grade_method="rise_over_run").grade
+    np.testing.assert_allclose(report.grade, ror, rtol=1e-12, atol=1e-15)
     # the sine is the rise over path length, s / sqrt(1 + s^2): smaller in magnitude
-    sine = Course.from_points(pts, slope_method="sine").slope
+    sine = Course.from_points(pts, grade_method="sine").grade
     np.testing.assert_allclose(sine, ror / np.sqrt(1 + ror**2), rtol=1e-12, atol=1e-15)
     assert np.all(np.abs(sine) <= np.abs(ror))
 
 
 def test_unknown_slope_method_fails_loudly():
-    with pytest.raises(InputError, match=r"unknown slope method 'grade'; expected one of report, rise_over_run, sine"):
-        Course.from_points([[0, 0, 0], [1, 0, 0]], slope_method="grade")
+    with pytest.raises(InputError, match=r"unknown grade method 'grade'; expected one of report, rise_over_run, sine"):
+        Course.from_points([[0, 0, 0], [1, 0, 0]], grade_method="grade")
 
 
 @pytest.mark.parametrize("dx, dy, heading_deg", [
@@ -86,7 +86,7 @@ def test_resample_straight_climb():
     r = c.resample(100.0)
     assert r.n_segments == 10
     np.testing.assert_allclose(r.horizontal_m, 100.0, rtol=1e-12)
-    np.testing.assert_allclose(r.slope, 0.03, rtol=1e-12)
+    np.testing.assert_allclose(r.grade, 0.03, rtol=1e-12)
     np.testing.assert_allclose(r.points()[[0, -1]], c.points()[[0, -1]])
     assert r.meta["resampled_m"] == 100.0
 
@@ -97,8 +97,8 @@ def test_resample_follows_the_path_round_a_corner():
     r = c.resample(50.0)
     assert r.n_segments == 16
     assert r.length_m == pytest.approx(c.length_m, rel=1e-12)  # the corner is a grid point
-    np.testing.assert_allclose(r.slope[:8], 0.05, rtol=1e-12)
-    np.testing.assert_allclose(r.slope[8:], -0.05, rtol=1e-12)
+    np.testing.assert_allclose(r.grade[:8], 0.05, rtol=1e-12)
+    np.testing.assert_allclose(r.grade[8:], -0.05, rtol=1e-12)
     np.testing.assert_allclose(np.degrees(r.heading_rad), [90] * 8 + [0] * 8, atol=1e-9)
     # every new point lies on the old polyline
     x, y = r.x_m, r.y_m
@@ -115,7 +115,7 @@ def test_from_profile():
     c = Course.from_profile([0, 100, 250, 400], [10, 12, 9, 9], name="p")
     np.testing.assert_array_equal(c.x_m, [0, 100, 250, 400])
     np.testing.assert_array_equal(c.y_m, 0)
-    np.testing.assert_allclose(c.slope, [0.02, -0.02, 0.0], rtol=1e-14, atol=1e-16)
+    np.testing.assert_allclose(c.grade, [0.02, -0.02, 0.0], rtol=1e-14, atol=1e-16)
     np.testing.assert_allclose(c.heading_rad, math.pi / 2)
     np.testing.assert_allclose(c.distance_m, [math.hypot(100, 2), math.hypot(150, 3), 150])
 
@@ -153,7 +153,7 @@ def test_read_point_csv(tmp_path):
     f.write_text("x_m,y_m,z_m\n0,0,0\n4,0,3\n\n4,10,3\n")
     c = read_course(f)
     assert c.name == "c.csv" and c.n_segments == 2
-    np.testing.assert_allclose(c.slope, [0.75, 0.0], atol=1e-15)
+    np.testing.assert_allclose(c.grade, [0.75, 0.0], atol=1e-15)
     assert c.meta["reader"] == "csv-points"
 
 
@@ -161,7 +161,7 @@ def test_read_profile_csv(tmp_path):
     f = tmp_path / "p.csv"
     f.write_text("distance_m,elevation_m\n0,100\n500,110\n1000,100\n")
     c = read_course(f)
-    np.testing.assert_allclose(c.slope, [0.02, -0.02], rtol=1e-14)
+    np.testing.assert_allclose(c.grade, [0.02, -0.02], rtol=1e-14)
     assert c.meta["reader"] == "csv-profile"
 
 
@@ -172,7 +172,7 @@ def test_read_profile_csv(tmp_path):
 def test_read_csv_encodings_and_line_ends(tmp_path, raw):
     f = tmp_path / "c.csv"
     f.write_bytes(raw)
-    assert read_course(f).slope[0] == pytest.approx(0.75)
+    assert read_course(f).grade[0] == pytest.approx(0.75)
 
 
 def test_read_gzipped_csv(tmp_path):
@@ -184,7 +184,7 @@ def test_read_gzipped_csv(tmp_path):
 def test_reader_slope_method(tmp_path):
     f = tmp_path / "c.csv"
     f.write_text("x_m,y_m,z_m\n0,0,0\n4,0,3\n")
-    assert read_course(f, slope_method="sine").slope[0] == pytest.approx(0.6)
+    assert read_course(f, grade_method="sine").grade[0] == pytest.approx(0.6)
 
 
 def test_profile_csv_decreasing_distance_names_row(tmp_path):

@@ -16,7 +16,8 @@ from pacing import Course, InputError, get_preset, read_course, simulate
 from pacing.cli import main
 from pacing.fatigue import rider_exertion_rate
 from pacing.physics import rider_speed
-from pacing.solvers import heuristic, solve
+from pacing import solve
+from pacing.solvers import heuristic
 
 from . import heuristic_oracle as oracle
 from .conftest import TRACKS
@@ -54,8 +55,9 @@ CASES = {
     "pd0": (1, {}, 0.0, 25.0, None),
     "pd200-small-step": (2, {}, 200.0, 10.0, None),
     "fractional-step-per-segment-init": (3, {}, 0.0, 7.3, "array"),
-    "cap-and-exhaustion": (7, {"awc_j": 4e5}, 0.0, 40.0, None),
-    "cap-only": (5, {"awc_j": 1e7}, 0.0, 50.0, None),
+    # Pm close to CP puts the cap (0.95 Pm) where exertion is slow: some segments reach it
+    "cap-and-exhaustion": (7, {"pmax_w": 540.0, "awc_j": 1.2e4}, 0.0, 40.0, None),
+    "cap-only": (5, {"pmax_w": 500.0}, 0.0, 50.0, None),
     "fractional-init": (6, {"awc_j": 2e4}, 100.0, 33.3, 420.5),
 }
 
@@ -118,8 +120,8 @@ def test_edge_draws_agree_with_the_oracle():
     top = float(np.nextafter(1.0, 0.0))
     # an exact cumulative probability of the first step, computed as both do
     p0, _, _ = heuristic.initial_plan(course, rider, None, pd)
-    t = course.distance_m / rider_speed(p0, course.slope, rider)
-    t2 = course.distance_m / rider_speed(p0 + dp, course.slope, rider)
+    t = course.distance_m / rider_speed(p0, course.grade, rider)
+    t2 = course.distance_m / rider_speed(p0 + dp, course.grade, rider)
     cum = np.cumsum((t - t2) / np.sum(t - t2))
     first = [float(cum[5]), 0.0, top, top, 0.5, top]
     fast, fast_trace, slow, oracle_trace = _run_both(course, rider, pd, dp, None, Scripted(first, 1),
@@ -197,7 +199,7 @@ def test_pd_zero_works_on_the_proxy(proxy, rider):
     res = heuristic.solve(proxy, rider, loops=1, rng=1, delta_p_w=10.0, p_down_w=0.0)
     assert res.success and res.max_exertion <= 1.0
     assert res.total_time_s < CONSTANT_CP_S
-    rolls = (proxy.rise_m < 0) & (proxy.slope < -rider.crr)
+    rolls = (proxy.rise_m < 0) & (proxy.grade < -rider.crr)
     assert (res.power_w[rolls] % 10.0 == 0).all()  # Pd + k deltaP
 
 
@@ -205,7 +207,7 @@ def test_pd_zero_leaves_a_gentle_descent_at_the_initial_power(rider):
     course = small_course(1, gentle_descent=True)
     p, _, _ = heuristic.initial_plan(course, rider, 400.0, 0.0)
     assert p[20] == 400.0  # -0.1 %: a rider at 0 W would stop there
-    steep = course.slope < -rider.crr
+    steep = course.grade < -rider.crr
     assert steep.sum() > 5 and (p[steep] == 0.0).all()
     assert (heuristic.initial_plan(course, rider, 400.0, 5.0)[0][course.rise_m < 0] == 5.0).all()
     assert heuristic.solve(course, rider, loops=1, rng=1, p_down_w=0.0, delta_p_w=25.0).success
@@ -216,7 +218,7 @@ def test_pd_zero_leaves_a_gentle_descent_at_the_initial_power(rider):
 
 def test_a_start_where_the_rider_stops_says_where(rider):
     course = small_course(1)
-    first = int(np.flatnonzero(rider.crr + course.slope >= 0)[0])  # no freewheeling there
+    first = int(np.flatnonzero(rider.crr + course.grade >= 0)[0])  # no freewheeling there
     with pytest.raises(InputError, match=f"segment {first + 1}: the rider would stop"):
         heuristic.solve(course, rider, loops=1, rng=1, p_init_w=0.0)
 
@@ -226,7 +228,7 @@ def test_runs_on_the_reports_model_only(rider):
 
     course = small_course(2)
     res = heuristic.solve(course, rider, loops=1, rng=2, delta_p_w=25.0, model=Model.report())
-    assert res.success and res.extras["model"] == "report"
+    assert res.success and res.summary()["model"] == "report"
     with pytest.raises(InputError, match="report's model only"):
         heuristic.solve(course, rider, loops=1, rng=2, model=Model.realistic())
 
@@ -311,7 +313,7 @@ def test_cli_out_writes_segments_and_summary(capsys, tmp_path):
     assert summary["method"] == "heuristic"
     rider = get_preset("ecmi2009")
     again = simulate(course, rider, frame["power_w"].to_numpy())
-    assert abs(again.total_time_s - summary["time_s"]) < 1e-6 * summary["time_s"]
+    assert abs(again.total_time_s - summary["total_time_s"]) < 1e-6 * summary["total_time_s"]
 
 
 def test_cli_exhausting_start_exits_1(capsys):
@@ -321,7 +323,7 @@ def test_cli_exhausting_start_exits_1(capsys):
 
 def test_cli_bad_setting_exits_2(capsys):
     status, out = _cli(capsys, "--loops", "1", "--delta-p", "-5", "--quiet")
-    assert status == 2 and "delta_p_w" in out.err
+    assert status == 2 and "--delta-p must be in" in out.err
 
 
 @pytest.mark.slow

@@ -72,7 +72,7 @@ def test_real_file_distance_and_ascent(name):
     assert report["ascent_after_m"] == pytest.approx(course.ascent_m, abs=0.1)
     lo, hi = report["grade_range_after"]
     assert -0.25 - 1e-9 <= lo and hi <= 0.25 + 1e-9
-    assert np.all(np.abs(course.slope) <= np.tan(np.arcsin(0.25 / np.hypot(1, 0.25))) + 1e-9)
+    assert np.all(np.abs(course.grade) <= np.tan(np.arcsin(0.25 / np.hypot(1, 0.25))) + 1e-9)
     assert report["segment_length_max_m"] == 100.0
     assert np.all(course.horizontal_m <= 100.0 + 1e-6)
 
@@ -296,10 +296,10 @@ def test_bad_gps_file_one_line_exit_2(capsys, tmp_path, name, content, needles):
 def test_bad_cleaning_options(capsys, tmp_path):
     f = write(tmp_path, "ok.gpx", _good)
     status, _, err = run(capsys, "simulate", f, "--power", "250", "--smooth", "-5")
-    assert status == 2 and "smoothing window must be a non-negative number" in err
+    assert status == 2 and "--smooth must be in [0, 5000] m, got -5.0" in err
     status, _, err = run(capsys, "simulate", f, "--power", "250", "--smooth", "100", "--no-smooth")
     assert status == 2 and "--no-smooth" in err
-    with pytest.raises(InputError, match="segment length"):
+    with pytest.raises(InputError, match="segment_length_m must be a finite number"):
         read_course(f, segment_length_m=float("nan"))
 
 
@@ -330,14 +330,14 @@ def test_cli_solve_tcx_gz_nlp(capsys):
     status, out, _ = run(capsys, "solve", BUNDLED, "--method", "constant", "--rider", AMATEUR, "--json")
     constant = json.loads(out)
     assert nlp["success"] and nlp["course_cleaning"] == constant["course_cleaning"]
-    assert nlp["time_s"] < constant["time_s"]
+    assert nlp["total_time_s"] < constant["total_time_s"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", REAL)
 def test_real_file_solves(name):
     from pacing import load_rider
-    from pacing.solvers import solve
+    from pacing import solve
 
     course, rider = _real_course(name), load_rider(AMATEUR)
     constant = solve(course, rider, "constant")
@@ -377,4 +377,4 @@ def test_cli_compare_takes_a_gps_file(capsys):
     status, out, err = run(capsys, "compare", BUNDLED, "--rider", AMATEUR, "--json", "--quiet", "--loops", "2")
     assert status == 0, err
     rows = {r["method"]: r for r in json.loads(out)}
-    assert rows["nlp"]["time_s"] <= rows["constant"]["time_s"]
+    assert rows["nlp"]["total_time_s"] <= rows["constant"]["total_time_s"]

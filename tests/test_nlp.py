@@ -226,7 +226,7 @@ def test_dynamic_program_brackets_the_nlp(case):
     res = nlp.solve(course, rider, p_min_w=p_min, sensitivities=False)
     assert res.success, res.message
     assert_rechecked(res)
-    dp = ExertionDP(course.distance_m, course.slope, rider, p_min_w=p_min, grid=1000)
+    dp = ExertionDP(course.distance_m, course.grade, rider, p_min_w=p_min, grid=1000)
     assert dp.monotone()  # tau_i of the oracle relies on h_i decreasing
     upper, lower = dp.upper(), dp.lower()
     t = res.total_time_s
@@ -266,16 +266,16 @@ def test_nlp_never_worse_than_heuristic_or_constant(where_name):
 
 # ---- (e) the convexity behind the proof, numerically -------------------------
 
-def second_differences(physics, slopes, points=400, top=0.9999):
+def second_differences(physics, grades, points=400, top=0.9999):
     """Divided second differences of h(t) = t R(P(1/t)) for d = 1 m, and their rounding bound.
 
     h_d(t) = d h_1(t / d), so convexity in t does not depend on d: one
-    curve per slope.  The grid is geometric in t from the time at
+    curve per grade.  The grid is geometric in t from the time at
     ``top * Pm`` to the time at the slower of P = 0 and the NLP's 0.1 m/s.
     Returned as the numerator ``(f2 - f1)(t1 - t0) - (f1 - f0)(t2 - t1)``
     (same sign as the divided difference) and a bound on its rounding error.
     """
-    s = np.asarray(slopes, dtype=float)[:, None]
+    s = np.asarray(grades, dtype=float)[:, None]
     v_hi = physics.speed(top * physics.pmax_w, s[:, 0])[:, None]
     v_lo = np.maximum(physics.speed(0.0, s[:, 0]), 0.1)[:, None]
     t_lo, t_hi = 1 / v_hi, 1 / v_lo
@@ -290,15 +290,15 @@ def second_differences(physics, slopes, points=400, top=0.9999):
 @pytest.mark.parametrize("where_name", COURSES)
 def test_exertion_is_convex_in_segment_time_on_every_course(where_name):
     course = load_course(where_name)
-    slopes = np.unique(course.slope)
+    grades = np.unique(course.grade)
     for rider in riders():
-        num, rounding = second_differences(Physics.of(rider), slopes)
+        num, rounding = second_differences(Physics.of(rider), grades)
         bad = num < -rounding
-        assert not bad.any(), f"{rider.name}: h not convex at slope {slopes[np.argmax(bad.any(axis=1))]:.4f}"
+        assert not bad.any(), f"{rider.name}: h not convex at grade {grades[np.argmax(bad.any(axis=1))]:.4f}"
 
 
 def test_exertion_is_convex_in_segment_time_from_minus_to_plus_30_percent():
-    """The issue's sweep: slopes -30 % .. +30 %, power 0 .. 0.9999 Pm, several riders."""
+    """The issue's sweep: grades -30 % .. +30 %, power 0 .. 0.9999 Pm, several riders."""
     for rider in riders():
         num, rounding = second_differences(Physics.of(rider), np.linspace(-0.3, 0.3, 1201), points=1000)
         assert not (num < -rounding).any(), rider.name
@@ -424,7 +424,7 @@ def test_cli_json_has_the_heuristic_keys_and_sensitivities(capsys):
     own = set(heuristic.solve(read_course(PROXY), get_preset("ecmi2009"), loops=1).extras)
     assert set(heur) - own <= set(out)
     assert out["method"] == "nlp" and out["success"] is True and out["certified_global"] is True
-    assert out["time_s"] == pytest.approx(5176.2, abs=0.1)
+    assert out["total_time_s"] == pytest.approx(5176.2, abs=0.1)
     assert set(out["sensitivities"]) == {"s_per_w_cp", "s_per_kj_awc", "s_per_kg_mass_loss",
                                          "s_per_0p01_m2_cda_loss"}
     assert all(isinstance(v, float) and v > 0 for v in out["sensitivities"].values())

@@ -33,7 +33,7 @@ RTOL = 1e-9  # issue 2, item 4
 ECMI = dict(mass_kg=80.0, crr=0.003, cda_m2=0.39, rho_kg_m3=1.2, g_ms2=9.81)
 
 
-def speed_decimal(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2, digits=50):
+def speed_decimal(power_w, grade, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2, digits=50):
     """Positive root of ``1/2 rho cda v^3 + m g (crr + s) v - P = 0`` in `digits`-digit decimal.
 
     Depressed form ``v^3 + p v - Q = 0`` with ``p = b/a``, ``Q = P/a``.  With
@@ -51,7 +51,7 @@ def speed_decimal(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2, dig
         ctx.prec = digits + 10
         D_ = Decimal
         a = D_(rho_kg_m3) * D_(cda_m2) / 2
-        b = D_(mass_kg) * D_(g_ms2) * (D_(crr) + D_(slope))
+        b = D_(mass_kg) * D_(g_ms2) * (D_(crr) + D_(grade))
         p, Q = b / a, D_(power_w) / a
         disc = (Q / 2) ** 2 + (p / 3) ** 3
 
@@ -76,10 +76,10 @@ def speed_decimal(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2, dig
         raise AssertionError("decimal Newton did not converge")
 
 
-def speed_cardano_complex(power_w, slope, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2):
+def speed_cardano_complex(power_w, grade, *, mass_kg, crr, cda_m2, rho_kg_m3, g_ms2):
     """Plain Cardano with complex cube roots (double precision), the positive real root."""
     a = 0.5 * rho_kg_m3 * cda_m2
-    p = mass_kg * g_ms2 * (crr + slope) / a
+    p = mass_kg * g_ms2 * (crr + grade) / a
     q = -power_w / a  # v^3 + p v + q = 0
     disc = (q / 2) ** 2 + (p / 3) ** 3
     u3 = -q / 2 + cmath.sqrt(disc)
@@ -101,21 +101,21 @@ def grid(n_slope=61, n_power=61):
 
 
 def test_grid_against_decimal_cardano():
-    power, slope = grid()
+    power, grade = grid()
     assert (power == 0).sum() > 20  # coasting descents are in the grid
-    got = speed_from_power(power, slope, **ECMI)
-    want = np.array([speed_decimal(pw, sl, **ECMI) for pw, sl in zip(power, slope)])
+    got = speed_from_power(power, grade, **ECMI)
+    want = np.array([speed_decimal(pw, sl, **ECMI) for pw, sl in zip(power, grade)])
     np.testing.assert_allclose(got, want, rtol=RTOL, atol=0)
 
 
 def test_grid_against_complex_cardano():
-    power, slope = grid(41, 41)
-    got = speed_from_power(power, slope, **ECMI)
-    want = np.array([speed_cardano_complex(pw, sl, **ECMI) for pw, sl in zip(power, slope)])
+    power, grade = grid(41, 41)
+    got = speed_from_power(power, grade, **ECMI)
+    want = np.array([speed_cardano_complex(pw, sl, **ECMI) for pw, sl in zip(power, grade)])
     np.testing.assert_allclose(got, want, rtol=RTOL, atol=0)
 
 
-@pytest.mark.parametrize("power_w, slope", [
+@pytest.mark.parametrize("power_w, grade", [
     (1e-6, 0.30),          # a crawl: v ~ P / (m g (crr + s)), Cardano's worst cancellation
     (0.5, 0.15),
     (3000.0, -0.30),       # far beyond the grid
@@ -126,9 +126,9 @@ def test_grid_against_complex_cardano():
     (0.0, -0.003 - 1e-9),  # coasting on the gentlest descent that rolls
     (435.0, 1.5),          # a wall: 56 degrees
 ])
-def test_edge_cases_against_decimal(power_w, slope):
-    got = float(speed_from_power(power_w, slope, **ECMI))
-    assert got == pytest.approx(speed_decimal(power_w, slope, **ECMI), rel=RTOL, abs=0)
+def test_edge_cases_against_decimal(power_w, grade):
+    got = float(speed_from_power(power_w, grade, **ECMI))
+    assert got == pytest.approx(speed_decimal(power_w, grade, **ECMI), rel=RTOL, abs=0)
 
 
 @pytest.mark.parametrize("sign", [1, -1])
@@ -153,13 +153,13 @@ def test_whole_range_of_the_scaled_parameter(sign):
 
 
 def test_edge_with_no_rolling_resistance_and_tiny_slope():
-    # crr = 0 and a slope of 1e-300: |p| ~ 1e-297, so r^3 underflows; the
+    # crr = 0 and a grade of 1e-300: |p| ~ 1e-297, so r^3 underflows; the
     # root is cbrt(2 P / (rho cda)) to ~1e-200 relative.  (This used to be
     # reported as "the rider would stop".)
     kw = dict(ECMI, crr=0.0)
-    for slope in (1e-300, -1e-300, 5e-324, 1e-200, 1e-160):
+    for grade in (1e-300, -1e-300, 5e-324, 1e-200, 1e-160):
         want = (2 * 100.0 / (1.2 * 0.39)) ** (1 / 3)
-        assert float(speed_from_power(100.0, slope, **kw)) == pytest.approx(want, rel=1e-15)
+        assert float(speed_from_power(100.0, grade, **kw)) == pytest.approx(want, rel=1e-15)
 
 
 def test_flat_road_without_rolling_resistance_closed_form():
@@ -183,9 +183,9 @@ def test_flat_road_real_cardano_closed_form():
 
 def test_coasting_descent_is_terminal_speed():
     # P = 0: v (m g (crr + s) + 1/2 rho cda v^2) = 0, v = sqrt(2 m g (-(crr + s)) / (rho cda))
-    slope = np.linspace(-0.30, -0.004, 50)
-    want = np.sqrt(2 * 80 * 9.81 * (-(0.003 + slope)) / (1.2 * 0.39))
-    got = speed_from_power(np.zeros_like(slope), slope, **ECMI)
+    grade = np.linspace(-0.30, -0.004, 50)
+    want = np.sqrt(2 * 80 * 9.81 * (-(0.003 + grade)) / (1.2 * 0.39))
+    got = speed_from_power(np.zeros_like(grade), grade, **ECMI)
     np.testing.assert_allclose(got, want, rtol=1e-14)  # sqrt and a Newton step: ulps
 
 
@@ -204,12 +204,12 @@ def test_hand_computed_case():
 
 
 def test_power_from_speed_round_trip():
-    power, slope = grid()
-    speed = speed_from_power(power, slope, **ECMI)
-    back = power_from_speed(speed, slope, **ECMI)
+    power, grade = grid()
+    speed = speed_from_power(power, grade, **ECMI)
+    back = power_from_speed(speed, grade, **ECMI)
     # the two terms of eq. (7) can cancel (a coasting descent: +-12 kW making
     # 0 W); the round-trip error is ulps of the terms, not of P
-    scale = np.abs(80 * 9.81 * (0.003 + slope) * speed) + 0.234 * speed**3
+    scale = np.abs(80 * 9.81 * (0.003 + grade) * speed) + 0.234 * speed**3
     assert np.all(np.abs(back - power) <= 1e-12 * scale)
     # and the other way, speeds 1 .. 30 m/s wherever they need power >= 0
     v, s = np.meshgrid(np.linspace(1, 30, 30), np.linspace(-0.3, 0.3, 31))
@@ -234,23 +234,23 @@ def test_rider_wrappers_use_rider_fields():
 
 def test_zero_power_where_rider_would_stop_names_segment():
     power = [300.0, 0.0, 0.0, 0.0]
-    slope = [0.05, -0.05, 0.01, 0.0]  # segment 3 is a climb at zero power
+    grade = [0.05, -0.05, 0.01, 0.0]  # segment 3 is a climb at zero power
     with pytest.raises(InputError, match=r"^segment 3: the rider would stop"):
-        speed_from_power(power, slope, **ECMI)
+        speed_from_power(power, grade, **ECMI)
     # s = -crr exactly: gravity balances rolling resistance, no motion
     with pytest.raises(InputError, match=r"^segment 2: "):
         speed_from_power([0.0, 0.0], [-0.1, -0.003], **ECMI)
 
 
-@pytest.mark.parametrize("power, slope, msg", [
+@pytest.mark.parametrize("power, grade, msg", [
     ([100.0, -1.0], [0.0, 0.0], r"^segment 2: power must be finite and non-negative, got -1.0$"),
     ([100.0, 100.0, np.nan], 0.0, r"^segment 3: power must be finite and non-negative, got nan$"),
     (np.inf, [0.0, 0.1], r"^segment 1: power .* got inf$"),
-    ([100.0, 100.0], [0.0, np.nan], r"^segment 2: slope must be finite, got nan$"),
+    ([100.0, 100.0], [0.0, np.nan], r"^segment 2: grade must be finite, got nan$"),
 ])
-def test_bad_power_or_slope_names_segment(power, slope, msg):
+def test_bad_power_or_slope_names_segment(power, grade, msg):
     with pytest.raises(InputError, match=msg):
-        speed_from_power(power, slope, **ECMI)
+        speed_from_power(power, grade, **ECMI)
 
 
 @pytest.mark.parametrize("field", ["mass_kg", "cda_m2", "rho_kg_m3", "g_ms2"])
@@ -277,40 +277,40 @@ riders = st.fixed_dictionaries({
 # zero, or at least 1 mW: at subnormal powers (5e-324 W) the speed itself
 # underflows to 0 and the rider is, numerically, stopped
 powers = st.one_of(st.just(0.0), st.floats(1e-3, 2000.0))
-slopes = st.floats(-0.5, 0.5)
+grades = st.floats(-0.5, 0.5)
 
 
-def _moving(power, slope, kw):
-    return power > 0 or slope < -kw["crr"]
+def _moving(power, grade, kw):
+    return power > 0 or grade < -kw["crr"]
 
 
 @settings(max_examples=200, deadline=None)
-@given(kw=riders, power=powers, slope=slopes)
-def test_speed_positive_finite_and_a_root(kw, power, slope):
-    if not _moving(power, slope, kw):
+@given(kw=riders, power=powers, grade=grades)
+def test_speed_positive_finite_and_a_root(kw, power, grade):
+    if not _moving(power, grade, kw):
         with pytest.raises(InputError, match="would stop"):
-            speed_from_power(power, slope, **kw)
+            speed_from_power(power, grade, **kw)
         return
-    v = float(speed_from_power(power, slope, **kw))
+    v = float(speed_from_power(power, grade, **kw))
     assert math.isfinite(v) and v > 0
-    lin = kw["mass_kg"] * kw["g_ms2"] * (kw["crr"] + slope) * v
+    lin = kw["mass_kg"] * kw["g_ms2"] * (kw["crr"] + grade) * v
     cub = 0.5 * kw["rho_kg_m3"] * kw["cda_m2"] * v**3
     # residual of eq. (7) within ulps of its terms
     assert abs(lin + cub - power) <= 1e-12 * (abs(lin) + cub + power)
 
 
 @settings(max_examples=200, deadline=None)
-@given(kw=riders, p1=powers, p2=powers, slope=slopes)
-def test_speed_increases_with_power(kw, p1, p2, slope):
+@given(kw=riders, p1=powers, p2=powers, grade=grades)
+def test_speed_increases_with_power(kw, p1, p2, grade):
     lo, hi = sorted((p1, p2))
-    if not _moving(lo, slope, kw) or hi - lo <= 1e-9 * hi:
+    if not _moving(lo, grade, kw) or hi - lo <= 1e-9 * hi:
         return
-    v_lo, v_hi = speed_from_power([lo, hi], slope, **kw)
+    v_lo, v_hi = speed_from_power([lo, hi], grade, **kw)
     assert v_hi > v_lo
 
 
 @settings(max_examples=200, deadline=None)
-@given(kw=riders, power=powers, s1=slopes, s2=slopes)
+@given(kw=riders, power=powers, s1=grades, s2=grades)
 def test_speed_decreases_with_slope(kw, power, s1, s2):
     lo, hi = sorted((s1, s2))
     if not _moving(power, hi, kw) or hi - lo <= 1e-9:
@@ -320,9 +320,9 @@ def test_speed_decreases_with_slope(kw, power, s1, s2):
 
 
 @settings(max_examples=50, deadline=None)
-@given(kw=riders, data=st.lists(st.tuples(st.floats(1.0, 2000.0), slopes), min_size=1, max_size=50))
+@given(kw=riders, data=st.lists(st.tuples(st.floats(1.0, 2000.0), grades), min_size=1, max_size=50))
 def test_vectorised_equals_elementwise(kw, data):
-    power, slope = map(np.array, zip(*data))
-    v = speed_from_power(power, slope, **kw)
+    power, grade = map(np.array, zip(*data))
+    v = speed_from_power(power, grade, **kw)
     one = [float(speed_from_power(p, s, **kw)) for p, s in data]
     np.testing.assert_allclose(v, one, rtol=1e-15)

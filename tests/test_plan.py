@@ -21,7 +21,7 @@ from pacing.plan import (COLUMNS, format_plan, km_edges, plan_power, power_plan,
 @pytest.fixture(scope="module")
 def nlp_result():
     from pacing import get_preset, read_course
-    from pacing.solvers import solve
+    from pacing import solve
 
     from .conftest import TRACKS
 
@@ -72,7 +72,7 @@ def test_time_weighted_mean_power_by_hand():
     course = Course.from_profile(d, z, name="hand")
     power = np.array([300.0, 500.0, 0.0, 400.0])
     r = simulate(course, rider, power)
-    v = rider_speed(power, course.slope, rider)
+    v = rider_speed(power, course.grade, rider)
     t = course.distance_m / v
     plan = power_plan(r, by="km")
     # row 1: all of segment 1, the first 400 m of segment 2 (of its 3-D length)
@@ -101,7 +101,7 @@ def test_constant_power_on_constant_grade():
     d = np.linspace(0.0, 3500.0, 71)
     course = Course.from_profile(d, 0.04 * d, name="ramp")
     plan = power_plan(simulate(course, rider, 435.0), by="km")
-    v = float(rider_speed(435.0, course.slope[:1], rider)[0])
+    v = float(rider_speed(435.0, course.grade[:1], rider)[0])
     np.testing.assert_allclose(plan["target_power_w"], 435.0, rtol=1e-12)
     np.testing.assert_allclose(plan["expected_speed_kmh"], v * 3.6, rtol=1e-12)
     np.testing.assert_allclose(plan["grade_pct"], 4.0, rtol=1e-9)

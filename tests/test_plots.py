@@ -39,7 +39,7 @@ def assert_svg(path):
 
 @pytest.fixture(scope="module")
 def results():
-    from pacing.solvers import solve
+    from pacing import solve
 
     course, rider = read_course(PROXY), get_preset("ecmi2009")
     return {"constant": solve(course, rider, "constant"),
@@ -131,7 +131,7 @@ def test_cli_solve_out_writes_plan_and_figures(tmp_path, capsys):
         assert_svg(tmp_path / f"{stem}.svg")
     plan = pd.read_csv(tmp_path / "plan.csv")
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert plan["split_time_s"].sum() == pytest.approx(summary["time_s"], rel=1e-9)
+    assert plan["split_time_s"].sum() == pytest.approx(summary["total_time_s"], rel=1e-9)
     assert plan["distance_m"].sum() == pytest.approx(summary["distance_m"], rel=1e-9)
     assert set(plan["kind"]) <= {"climb", "flat", "descent"}  # cut per climb, as --plan asked
     # the table is printed after the summary
@@ -152,7 +152,7 @@ def test_cli_plan_json(capsys):
     assert status == 0, err
     obj = json.loads(out)
     assert len(obj["plan"]) == 55
-    assert sum(row["split_time_s"] for row in obj["plan"]) == pytest.approx(obj["time_s"], rel=1e-9)
+    assert sum(row["split_time_s"] for row in obj["plan"]) == pytest.approx(obj["total_time_s"], rel=1e-9)
 
 
 def test_cli_svg_needs_out(capsys):
@@ -173,7 +173,7 @@ def test_demo_writes_its_files(tmp_path, capsys):
             assert_png(tmp_path / f"{fig}_{method}.png")
         plan = pd.read_csv(tmp_path / method / "plan.csv")
         summary = json.loads((tmp_path / method / "summary.json").read_text())
-        assert plan["split_time_s"].sum() == pytest.approx(summary["time_s"], rel=1e-9)
+        assert plan["split_time_s"].sum() == pytest.approx(summary["total_time_s"], rel=1e-9)
     assert_png(tmp_path / "fig2_speed_constant_power.png")
     assert_png(tmp_path / "heuristic_vs_nlp.png")
     assert not list(tmp_path.glob("*.svg"))

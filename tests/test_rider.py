@@ -25,13 +25,14 @@ def test_rider_is_frozen_and_replace_validates():
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.mass_kg = 70.0
     assert r.replace(mass_kg=70.0).mass_kg == 70.0
-    with pytest.raises(InputError, match="mass_kg must be positive"):
+    with pytest.raises(InputError, match=r"mass_kg must be in \[10, 300\] kg"):
         r.replace(mass_kg=-1.0)
     assert Rider(**{k: v for k, v in r.to_dict().items()}) == r
 
 
 def test_unknown_preset():
-    with pytest.raises(InputError, match=r"^unknown rider preset 'pro'; expected one of ecmi2009$"):
+    with pytest.raises(InputError, match=r"^unknown rider preset 'pro'; expected one of amateur-75kg-cp250, "
+                                         r"calibrated-stuttgart, ecmi2009$"):
         get_preset("pro")
     with pytest.raises(InputError, match="unknown rider preset 'pro'"):
         load_rider("pro")
@@ -40,13 +41,16 @@ def test_unknown_preset():
 @pytest.mark.parametrize("changes, msg", [
     ({"cp_w": 1234.0}, r"critical power cp_w=1234 W must be below maximum power pmax_w=1234 W"),
     ({"cp_w": 1300.0}, r"critical power cp_w=1300 W must be below"),
-    ({"mass_kg": -80.0}, r"mass_kg must be positive, got -80.0"),
-    ({"mass_kg": 0}, r"mass_kg must be positive"),
-    ({"cda_m2": 0.0}, r"cda_m2 must be positive"),
-    ({"awc_j": -1.0}, r"awc_j must be positive"),
-    ({"crr": -0.001}, r"crr must be non-negative"),
-    ({"rho_kg_m3": float("nan")}, r"rho_kg_m3 must be finite, got nan"),
-    ({"pmax_w": float("inf")}, r"pmax_w must be finite"),
+    ({"mass_kg": -80.0}, r"mass_kg must be in \[10, 300\] kg, got -80.0"),
+    ({"mass_kg": 0}, r"mass_kg must be in \[10, 300\] kg"),
+    ({"mass_kg": 8000}, r"mass_kg must be in \[10, 300\] kg, got 8000"),
+    ({"cda_m2": 0.0}, r"cda_m2 must be in \[0.05, 2\] m\^2"),
+    ({"awc_j": -1.0}, r"awc_j must be in \[100, 200000\] J"),
+    ({"crr": -0.001}, r"crr must be in \[0, 0.1\], got -0.001"),
+    ({"rho_kg_m3": float("nan")}, r"rho_kg_m3 must be a finite number, got nan"),
+    ({"rho_kg_m3": 1e-300}, r"rho_kg_m3 must be in \[0.3, 2\] kg/m\^3"),
+    ({"g_ms2": 1e-300}, r"g_ms2 must be in \[1, 30\] m/s\^2"),
+    ({"pmax_w": float("inf")}, r"pmax_w must be a finite number"),
     ({"mass_kg": "80"}, r"mass_kg must be a number, got '80'"),
     ({"mass_kg": True}, r"mass_kg must be a number, got True"),
 ])
@@ -76,16 +80,17 @@ def test_toml_without_preset_starts_from_ecmi2009(tmp_path):
 
 
 @pytest.mark.parametrize("text, msg", [
-    ("mass = 70\n", r"me.toml: unknown rider field\(s\) mass; expected some of awc_j, cda_m2"),
+    ("mass = 70\n", r"me.toml: unknown rider field 'mass'; expected one of mass_kg, crr, cda_m2"),
     ("cp_w = 1234\n", r"me.toml: rider 'me': critical power cp_w=1234 W must be below maximum power"),
     ("pmax_w = 400\n", r"me.toml: rider 'me': critical power cp_w=435 W must be below maximum power pmax_w=400 W"),
-    ("mass_kg = -80\n", r"me.toml: rider 'me': mass_kg must be positive, got -80"),
-    ("mass_kg = nan\n", r"me.toml: rider 'me': mass_kg must be finite, got nan"),
+    ("mass_kg = -80\n", r"me.toml: rider 'me': mass_kg must be in \[10, 300\] kg, got -80"),
+    ("mass_kg = nan\n", r"me.toml: rider 'me': mass_kg must be a finite number, got nan"),
     ('mass_kg = "80"\n', r"me.toml: rider 'me': mass_kg must be a number"),
-    ('preset = "pro"\n', r"me.toml: unknown rider preset 'pro'; expected one of ecmi2009"),
-    ("name = 3\n", r"me.toml: name must be a string, got 3"),
+    ('preset = "pro"\n', r"me.toml: unknown rider preset 'pro'; expected one of amateur-75kg-cp250, "
+                         r"calibrated-stuttgart, ecmi2009"),
+    ("name = 3\n", r"me.toml: rider 3: name must be a string, got 3"),
     ("mass_kg = \n", r"me.toml: not a valid TOML rider file"),
-    ("[rider]\nmass_kg = 70\n", r"me.toml: unknown rider field\(s\) rider"),
+    ("[rider]\nmass_kg = 70\n", r"me.toml: unknown rider field 'rider'"),
 ])
 def test_toml_errors_name_the_file(tmp_path, text, msg):
     f = _toml(tmp_path, text)

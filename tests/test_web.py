@@ -64,7 +64,10 @@ def test_page_has_form_with_constraints_and_local_plotly(client):
     assert r.status_code == 200
     html = r.text
     # the HTML input constraints the browser checks
-    assert re.search(r'<input type="number" id="mass_kg" name="mass_kg" min="30" max="250" step="any" required>', html)
+    # the bounds are the Rider dataclass's own (pacing.rider), derived, not written again
+    assert re.search(r'<input type="number" id="mass_kg" name="mass_kg" min="10" max="300" step="any" required>', html)
+    assert re.search(r'<input type="number" id="wind_speed_ms" name="wind_speed_ms" min="0" max="30" step="any"', html)
+    assert re.search(r'<select id="model_preset" name="model_preset">', html)
     assert 'id="cp_w"' in html and 'id="pmax_w"' in html and 'id="awc_j"' in html
     assert 'accept=".csv,.gpx,.tcx,.fit,.gz"' in html
     assert "at most 20 MB" in html
@@ -88,11 +91,11 @@ def test_bundled_course_nlp_equals_cli(client, capsys, tmp_path):
     assert r.status_code == 200, r.text
     data = r.json()
     ref = cli_json(capsys, "solve", str(PROXY), "--method", "nlp", "--out", str(tmp_path))
-    assert data["summary"]["time_s"] == ref["time_s"]
+    assert data["summary"]["total_time_s"] == ref["total_time_s"]
     assert data["summary"]["final_exertion"] == ref["final_exertion"]
     constant = cli_json(capsys, "solve", str(PROXY), "--method", "constant")
-    assert data["baseline"]["time_s"] == constant["time_s"]
-    assert data["gain_s"] == pytest.approx(constant["time_s"] - ref["time_s"], rel=1e-12)
+    assert data["baseline"]["total_time_s"] == constant["total_time_s"]
+    assert data["gain_s"] == pytest.approx(constant["total_time_s"] - ref["total_time_s"], rel=1e-12)
     assert data["gain_s"] > 100  # the proxy gains about 3 %
     # the downloads are the CLI's --out files
     for name in ("segments.csv", "plan.csv"):
@@ -101,7 +104,7 @@ def test_bundled_course_nlp_equals_cli(client, capsys, tmp_path):
         assert got.headers["content-disposition"] == f'attachment; filename="{name}"'
         assert got.text == (tmp_path / name).read_text(encoding="utf-8"), name
     summary = client.get(data["downloads"]["summary.json"]).json()
-    assert summary["time_s"] == ref["time_s"] and summary["course"] == "ecmi2009-proxy.csv"
+    assert summary["total_time_s"] == ref["total_time_s"] and summary["course"] == "ecmi2009-proxy.csv"
     # the per-km plan covers the course
     plan = data["plan"]
     assert plan[0]["start_km"] == 0 and len(plan) == int(np.ceil(ref["distance_m"] / 1000))
@@ -119,7 +122,7 @@ def test_uploaded_gpx_equals_cli_and_is_removed(client, capsys, tmp_path):
         assert r.status_code == 200, r.text
         data = r.json()
         ref = cli_json(capsys, "solve", str(path), "--method", method)
-        assert data["summary"]["time_s"] == ref["time_s"], method
+        assert data["summary"]["total_time_s"] == ref["total_time_s"], method
         assert data["summary"]["course"] == "My Hill.gpx"
         assert data["course"]["cleaned"] is True
     assert data["gain_s"] > 0
@@ -135,7 +138,7 @@ def test_rider_fields_change_the_solve(client, capsys, tmp_path):
     toml = tmp_path / "r.toml"
     toml.write_text("\n".join(f"{k} = {v}" for k, v in fields.items()) + "\n", encoding="utf-8")
     ref = cli_json(capsys, "solve", str(PROXY), "--method", "nlp", "--rider", str(toml))
-    assert r.json()["summary"]["time_s"] == ref["time_s"]
+    assert r.json()["summary"]["total_time_s"] == ref["total_time_s"]
     assert r.json()["rider"]["cp_w"] == 250
 
 
@@ -155,7 +158,7 @@ def test_bundled_tcx_course(client, capsys):
         pytest.skip("no bundled TCX course in tracks/")
     r = client.post("/api/solve", data={"track": name, "method": "nlp"})
     assert r.status_code == 200, r.text
-    assert r.json()["summary"]["time_s"] == cli_json(capsys, "solve", str(tracks[name]), "--method", "nlp")["time_s"]
+    assert r.json()["summary"]["total_time_s"] == cli_json(capsys, "solve", str(tracks[name]), "--method", "nlp")["total_time_s"]
 
 
 # -- bad input: a 4xx and one line, never a traceback ------------------------------------
@@ -198,7 +201,7 @@ def test_oversized_upload_is_413_with_the_limit():
 
 @pytest.mark.parametrize("fields, status, words", [
     ({"cp_w": "500", "pmax_w": "450"}, 422, ("impossible rider", "below maximum power")),
-    ({"mass_kg": "5"}, 422, ("Mass, rider and bike [kg]", "greater than or equal to 30")),
+    ({"mass_kg": "5"}, 422, ("Mass, rider and bike [kg]", "greater than or equal to 10")),
     ({"awc_j": "lots"}, 422, ("Anaerobic work capacity",)),
     ({"cda_m2": "inf"}, 422, ("Drag area",)),
     ({"preset": "pogacar"}, 422, ("unknown preset 'pogacar'", "ecmi2009")),

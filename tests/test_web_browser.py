@@ -92,12 +92,16 @@ def server(tmp_path):
 
 
 def test_gpx_upload_solved_with_nlp_shows_the_cli_time(server, tmp_path, capsys):
+    """The report's model and the realistic one with wind, each against ``pacing solve --json``."""
     from playwright.sync_api import sync_playwright
 
     gpx = tmp_path / "two-hills.gpx"
     gpx.write_text(gpx_two_hills(), encoding="utf-8")
     assert main(["solve", str(gpx), "--method", "nlp", "--json", "--quiet"]) == 0
     ref = json.loads(capsys.readouterr().out)
+    assert main(["solve", str(gpx), "--method", "nlp", "--preset", "realistic", "--wind", "4@270", "--json",
+                 "--quiet"]) == 0
+    realistic = json.loads(capsys.readouterr().out)
 
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS, headless=True)
@@ -125,7 +129,7 @@ def test_gpx_upload_solved_with_nlp_shows_the_cli_time(server, tmp_path, capsys)
             page.wait_for_selector("#plot .main-svg")
 
             shown = page.text_content("#summary-time-s")
-            assert shown == f"{ref['time_s']:.1f}"
+            assert shown == f"{ref['total_time_s']:.1f}"
             assert page.text_content("#summary-time-hms") == ref["time_hms"]
             assert page.text_content("#summary-final-exertion") == f"{ref['final_exertion']:.3f}"
             assert "two-hills.gpx" in page.text_content("#result-title")
@@ -133,6 +137,18 @@ def test_gpx_upload_solved_with_nlp_shows_the_cli_time(server, tmp_path, capsys)
             assert rows == math.ceil(ref["distance_m"] / 1000)
             assert page.get_attribute("#download-segments", "href").startswith("/api/results/")
             assert page.is_hidden("#error")
+
+            # the realistic model with wind, set on the form: the time of --preset realistic --wind 4@270
+            page.select_option("#model_preset", "realistic")
+            assert page.input_value("#inertia") == "true" and page.input_value("#fatigue") == "wbal"
+            page.fill("#wind_speed_ms", "4")
+            page.fill("#wind_from_deg", "270")
+            page.click("#solve")
+            page.wait_for_function("document.querySelector('#result-title').textContent.includes('model realistic')")
+            assert page.text_content("#summary-time-s") == f"{realistic['total_time_s']:.1f}"
+            assert realistic["total_time_s"] != ref["total_time_s"]
+            page.select_option("#model_preset", "report")
+            assert page.input_value("#wind_speed_ms") == "0"
 
             # a malformed upload: a message on the page, no results thrown away silently
             bad = tmp_path / "broken.gpx"

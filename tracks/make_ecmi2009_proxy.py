@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Build ``tracks/ecmi2009-proxy.csv``, a stand-in for the report's course.
+"""Build ``pacing/data/ecmi2009-proxy.csv`` (``tracks/ecmi2009-proxy.csv`` links to it), a stand-in for the report's course.
 
 The 2009 report's track (its figure 1) was never published.  This script
 builds a deterministic synthetic course of 1,000 segments and calibrates it
@@ -33,7 +33,7 @@ from pacing.simulate import simulate
 SEED = 2009
 N_SEGMENTS = 1000
 TARGETS_S = {550.0: 1 * 3600 + 19 * 60 + 5, 435.0: 1 * 3600 + 29 * 60 + 10, 300.0: 1 * 3600 + 49 * 60 + 50}
-OUT = Path(__file__).resolve().parent / "ecmi2009-proxy.csv"
+OUT = Path(__file__).resolve().parents[1] / "pacing" / "data" / "ecmi2009-proxy.csv"
 
 
 def base_grades(rng: np.random.Generator, n: int) -> np.ndarray:

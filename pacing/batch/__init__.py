@@ -112,7 +112,7 @@ def make_chunks(cases: list[Case], chunk_size: int) -> list[list[Case]]:
 
 def job(case: Case) -> dict:
     """What a worker needs of a case (besides its course)."""
-    return {"id": case.id, "rider": case.rider, "method": case.method, "options": case.options}
+    return {"id": case.id, "rider": case.rider, "model": case.model, "method": case.method, "options": case.options}
 
 
 class BatchInterrupted(KeyboardInterrupt):

@@ -18,16 +18,28 @@ A manifest (paths are relative to the manifest's folder)::
     [product.options]           # solver options per method; a list of tables multiplies the cases
     nlp = {tol = 1e-8}
 
+    [product.model]             # the physics (default: the manifest's [model], else the report's);
+    preset = "realistic"        # a list of tables multiplies the cases
+    wind_speed_ms = 4.0
+    wind_from_deg = 270.0
+
     [[case]]                    # one case, listed explicitly
     course = "../tracks/ecmi2009-proxy.csv"
     rider = {preset = "ecmi2009", mass_kg = 72}
     method = "heuristic"
     options = {loops = 20, rng = 2009}
+    model = {preset = "report", efficiency = 0.976}
+
+    [model]                     # optional: the model of every product and case that names none
+    preset = "report"
 
 Two kinds of error.  A manifest whose *shape* is wrong (TOML syntax, an
-unknown key, a sweep without a step, an unknown method or option, a value
-of the wrong type) raises `InputError` with one line naming the manifest
-and the table: nothing runs.  A case that cannot be solved although the
+unknown key, a sweep without a step, an unknown method, option or model
+field, an option or model value out of its bounds) raises `InputError`
+with one line naming the manifest and the table: nothing runs.  Options
+and model fields are those of the dataclasses (`pacing.solvers.OPTIONS`,
+`pacing.model.Model`), checked by their own rules; a manifest adds only
+the NLP's ``warm_start = "neighbour"`` (the default in a batch).  A case that cannot be solved although the
 manifest is well formed (a course file that is missing or malformed, a
 rider file that is missing, a rider whose critical power is above its
 maximum power) becomes an error row of the results table and the batch
@@ -35,8 +47,8 @@ goes on.
 
 Every case gets a stable id, the first 12 hex digits of the SHA-256 of
 its inputs: the course (path as written, the file's SHA-256 and the
-reading options), the rider's resolved parameters, the method and the
-options.  A rerun of the same manifest computes the same ids and so
+reading options), the rider's resolved parameters, the model, the method
+and the options.  A rerun of the same manifest computes the same ids and so
 recognises the cases that are already finished; editing a course file or
 a rider changes the ids of the affected cases only.
 """
@@ -50,23 +62,17 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..io import read_toml
-from ..rider import PRESETS, Rider
+from ..cleaning import CourseOptions
+from ..model import make_model
+from ..rider import Rider, resolve_rider
+from ..solvers import METHODS, OPTIONS
 
 #: Numeric rider fields a manifest may set or sweep.
 RIDER_FIELDS = tuple(f.name for f in fields(Rider) if f.name != "name")
 #: Options of `pacing.io.read_course` a course table may give.
-COURSE_OPTIONS = ("segment_length_m", "smooth_m", "deadband_m", "max_grade")
-#: Solver options per method and their kind ("number", "int", "bool", "table" or a tuple of choices).
-METHOD_OPTIONS = {
-    "constant": {"power_w": "number", "best": "bool"},
-    "heuristic": {"loops": "int", "rng": "int", "delta_p_w": "number", "p_down_w": "number", "p_init_w": "number"},
-    "nlp": {"tol": "number", "p_min_w": "number", "p_max_w": "number",
-            "warm_start": ("neighbour", "constant", "heuristic"), "sensitivities": "bool",
-            "ipopt_options": "table", "heuristic_options": "table"},
-}
-METHODS = tuple(METHOD_OPTIONS)
-#: The heuristic is random: a batch fixes the seed so that reruns agree (the CLI's default too).
-DEFAULT_SEED = 2009
+COURSE_OPTIONS = tuple(k for k in CourseOptions.specs() if k != "grade_method")
+#: A batch's own warm start of an NLP case: the plan of the case before it in its chunk.
+NEIGHBOUR = "neighbour"
 DEFAULT_CHUNK_SIZE = 10
 #: A guard against a sweep with a typo (step 0.001 instead of 10).
 MAX_CASES = 100_000
@@ -102,12 +108,13 @@ class Case:
     rider: dict | None
     method: str
     options: dict
+    model: dict = field(default_factory=dict)
     error: str | None = None
     order: int = 0
 
     def group_key(self) -> tuple:
         """Cases with the same key share a built NLP and may warm-start from each other."""
-        return (self.course, self.method, canonical(self.options))
+        return (self.course, self.method, canonical(self.options), canonical(self.model))
 
 
 @dataclass
@@ -146,7 +153,8 @@ def expand(data: dict, path: str | Path = "manifest.toml") -> Manifest:
     path = Path(path)
     base = path.parent
     where = str(path)
-    _check_keys(data, {"batch", "product", "case"}, where)
+    _check_keys(data, {"batch", "product", "case", "model"}, where)
+    default_model = _model(data["model"], f"{where}: [model]") if "model" in data else {}
     settings = _table(data.get("batch", {}), f"{where}: [batch]")
     _check_keys(settings, {"name", "chunk_size"}, f"{where}: [batch]")
     name = settings.get("name", path.stem)
@@ -158,11 +166,11 @@ def expand(data: dict, path: str | Path = "manifest.toml") -> Manifest:
 
     specs = []  # (source, course spec, rider label, rider params | None, rider error, method, options)
     for i, prod in enumerate(_tables(data, "product", where), start=1):
-        specs.extend(_expand_product(prod, f"{where}: product {i}", base))
+        specs.extend(_expand_product(prod, f"{where}: product {i}", base, default_model))
         if len(specs) > MAX_CASES:
             raise InputError(f"{where}: more than {MAX_CASES} cases; check the sweeps")
     for i, case in enumerate(_tables(data, "case", where), start=1):
-        specs.append(_expand_case(case, f"{where}: case {i}", base))
+        specs.append(_expand_case(case, f"{where}: case {i}", base, default_model))
     if not specs:
         raise InputError(f"{where}: no cases; add [[product]] or [[case]] tables")
     if len(specs) > MAX_CASES:
@@ -172,10 +180,10 @@ def expand(data: dict, path: str | Path = "manifest.toml") -> Manifest:
     for spec in dict.fromkeys(s[1] for s in specs):
         courses[spec], digests[spec] = _read_course(spec)
     cases, seen = [], {}
-    for order, (source, course, rider_label, rider, rider_error, method, options) in enumerate(specs):
+    for order, (source, course, rider_label, rider, rider_error, method, options, model) in enumerate(specs):
         inputs = {"course": {"path": course.label, "sha256": digests[course], "options": dict(course.options)},
                   "rider": rider if rider is not None else {"unresolved": rider_label},
-                  "method": method, "options": options}
+                  "model": model, "method": method, "options": options}
         case_id = hashlib.sha256(canonical(inputs).encode()).hexdigest()[:ID_LENGTH]
         if case_id in seen:
             raise InputError(f"{source}: the same case as {seen[case_id]} (same course, rider, method and options)")
@@ -184,7 +192,7 @@ def expand(data: dict, path: str | Path = "manifest.toml") -> Manifest:
         if error is None and isinstance(courses[course], str):
             error = courses[course]
         cases.append(Case(id=case_id, source=source, course=course, rider_label=rider_label, rider=rider,
-                          method=method, options=options, error=error, order=order))
+                          method=method, options=options, model=model, error=error, order=order))
     return Manifest(path=path, name=name, chunk_size=chunk_size, cases=cases, courses=courses)
 
 
@@ -203,9 +211,9 @@ def _read_course(spec: CourseSpec):
 # ---------------------------------------------------------------------------
 # products and explicit cases
 # ---------------------------------------------------------------------------
-def _expand_product(prod, where: str, base: Path) -> list:
+def _expand_product(prod, where: str, base: Path, default_model: dict) -> list:
     prod = _table(prod, where)
-    _check_keys(prod, {"courses", "riders", "methods", "sweep", "options"}, where)
+    _check_keys(prod, {"courses", "riders", "methods", "sweep", "options", "model"}, where)
     for key in ("courses", "riders", "methods"):
         if key not in prod:
             raise InputError(f"{where}: missing {key} (a list)")
@@ -215,23 +223,30 @@ def _expand_product(prod, where: str, base: Path) -> list:
     if len(set(methods)) != len(methods):
         raise InputError(f"{where}: methods lists a method twice")
     option_sets = _product_options(prod.get("options", {}), methods, f"{where}: options")
+    models = _models(prod["model"], f"{where}: model") if "model" in prod else [default_model]
     sweep = _sweep(prod.get("sweep", {}), f"{where}: sweep")
     keys = list(sweep)
+    count = len(courses) * len(riders) * sum(len(option_sets[m]) for m in methods) * len(models)
+    for values in sweep.values():
+        count *= len(values)
+    if count > MAX_CASES:  # before the product is built
+        raise InputError(f"{where}: {count} cases, more than the limit of {MAX_CASES}; check the sweeps")
     points = [dict(zip(keys, values)) for values in snake([sweep[k] for k in keys])]
     out = []
     for course in courses:
         for label, params, error in riders:
-            for method in methods:
-                for options in option_sets[method]:
-                    for point in points:
-                        r_label, r_params, r_error = _apply_sweep(label, params, error, point)
-                        out.append((where, course, r_label, r_params, r_error, method, options))
+            for model in models:
+                for method in methods:
+                    for options in option_sets[method]:
+                        for point in points:
+                            r_label, r_params, r_error = _apply_sweep(label, params, error, point)
+                            out.append((where, course, r_label, r_params, r_error, method, options, model))
     return out
 
 
-def _expand_case(case, where: str, base: Path):
+def _expand_case(case, where: str, base: Path, default_model: dict):
     case = _table(case, where)
-    _check_keys(case, {"course", "rider", "method", "options"}, where)
+    _check_keys(case, {"course", "rider", "method", "options", "model"}, where)
     for key in ("course", "rider", "method"):
         if key not in case:
             raise InputError(f"{where}: missing {key}")
@@ -239,8 +254,36 @@ def _expand_case(case, where: str, base: Path):
     label, params, error = _rider_spec(case["rider"], f"{where}: rider", base)
     method = _method(case["method"], f"{where}: method")
     options = _options(case.get("options", {}), method, f"{where}: options")
+    model = _model(case["model"], f"{where}: model") if "model" in case else default_model
     label, params, error = _apply_sweep(label, params, error, {})
-    return (where, course, label, params, error, method, options)
+    return (where, course, label, params, error, method, options, model)
+
+
+def _model(value, where: str) -> dict:
+    """A model table as written (``preset`` and fields), checked by `pacing.model.make_model`."""
+    value = dict(_table(value, where))
+    preset = value.pop("preset", "report")
+    try:
+        make_model(preset, **value)
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
+    return {"preset": preset, **value} if (value or preset != "report") else {}
+
+
+def _models(value, where: str) -> list[dict]:
+    tables = value if isinstance(value, list) else [value]
+    if not tables:
+        raise InputError(f"{where}: a table or a non-empty list of tables")
+    out = [_model(t, f"{where} {i}" if len(tables) > 1 else where) for i, t in enumerate(tables, start=1)]
+    if len({canonical(m) for m in out}) != len(out):
+        raise InputError(f"{where}: the same model listed twice")
+    return out
+
+
+def build_model(model: dict):
+    """The `pacing.model.Model` of a case's model table."""
+    values = dict(model)
+    return make_model(values.pop("preset", "report"), **values)
 
 
 def snake(axes: list[list]) -> list[tuple]:
@@ -300,48 +343,45 @@ def _course_spec(value, where: str, base: Path) -> CourseSpec:
 
 
 def _rider_spec(value, where: str, base: Path):
-    """(label, fields or None, error or None) of a rider entry."""
-    if isinstance(value, str):
-        if value in PRESETS:
-            return value, _floats(PRESETS[value].to_dict()), None
-        path = base / value
-        if path.suffix == ".toml" or path.exists():
-            try:
-                return value, _floats(Rider.from_toml(path).to_dict()), None
-            except InputError as exc:
-                return value, None, str(exc)
-        raise InputError(f"{where}: unknown rider preset {value!r}; expected one of "
-                         f"{', '.join(sorted(PRESETS))} or a .toml file")
-    if not isinstance(value, dict):
+    """(label, fields or None, error or None) of a rider entry.
+
+    An unknown field or a preset that does not exist is the manifest's
+    error; a rider file that is missing or bad is the case's (an error row).
+    """
+    if isinstance(value, dict):
+        Rider.check_keys([k for k in value if k not in ("preset", "file")], where)
+        if "preset" in value and "file" in value:
+            raise InputError(f"{where}: give preset or file, not both")
+        for key in RIDER_FIELDS:
+            if key in value:
+                _number(value[key], f"{where}: {key}")
+        if "name" in value and not isinstance(value["name"], str):
+            raise InputError(f"{where}: name must be a string, got {value['name']!r}")
+        start = value.get("file", value.get("preset"))
+        changed = ",".join(f"{k}={_fmt(v)}" for k, v in value.items() if k in RIDER_FIELDS)
+        label = value.get("name") or (f"{start or 'ecmi2009'}[{changed}]" if changed else start or "ecmi2009")
+    elif isinstance(value, str):
+        start, label = value, value
+    else:
         raise InputError(f"{where}: a rider is a preset name, a TOML file or a table, got {value!r}")
-    _check_keys(value, {"preset", "file", "name", *RIDER_FIELDS}, where)
-    if "preset" in value and "file" in value:
-        raise InputError(f"{where}: give preset or file, not both")
-    overrides = {}
-    for key in RIDER_FIELDS:
-        if key in value:
-            overrides[key] = _number(value[key], f"{where}: {key}")
-    if "name" in value and not isinstance(value["name"], str):
-        raise InputError(f"{where}: name must be a string, got {value['name']!r}")
-    source = value.get("file", value.get("preset", "ecmi2009"))
-    if not isinstance(source, str):
-        raise InputError(f"{where}: preset and file are strings, got {source!r}")
-    if "preset" in value and value["preset"] not in PRESETS:
-        raise InputError(f"{where}: unknown rider preset {value['preset']!r}; "
-                         f"expected one of {', '.join(sorted(PRESETS))}")
-    label, params, error = _rider_spec(source, where, base)
-    if params is None:
-        return value.get("name", label), None, error
-    params = dict(params, **{k: float(v) for k, v in overrides.items()})
-    if "name" in value:
-        params["name"] = value["name"]
-    elif overrides:
-        params["name"] = f"{params['name']}[{','.join(f'{k}={_fmt(v)}' for k, v in overrides.items())}]"
-    return params["name"], params, None
+    if start is not None and not isinstance(start, str):
+        raise InputError(f"{where}: preset and file are strings, got {start!r}")
+    is_file = start is not None and (start.endswith(".toml") or (base / start).exists() or
+                                     (isinstance(value, dict) and "file" in value))
+    from ..rider import PRESETS
+
+    if start is not None and not is_file and start not in PRESETS:
+        raise InputError(f"{where}: unknown rider preset {start!r}; expected one of "
+                         f"{', '.join(sorted(PRESETS))} or a .toml file")
+    try:
+        rider = resolve_rider(value, base_dir=base, where=where)
+    except InputError as exc:
+        return label, None, str(exc)
+    return rider.name, _floats(rider.to_dict()), None
 
 
 def _method(value, where: str) -> str:
-    if value not in METHODS:
+    if not isinstance(value, str) or value not in METHODS:
         raise InputError(f"{where}: unknown method {value!r}; expected one of {', '.join(METHODS)}")
     return value
 
@@ -368,34 +408,14 @@ def _product_options(value, methods, where: str) -> dict:
 
 
 def _options(value, method: str, where: str) -> dict:
-    value = _table(value, where)
-    kinds = METHOD_OPTIONS[method]
-    _check_keys(value, set(kinds), where)
-    out = {}
-    for key, kind in kinds.items():
-        if key not in value:
-            continue
-        x = value[key]
-        if isinstance(kind, tuple):
-            if x not in kind:
-                raise InputError(f"{where}: {key} must be one of {', '.join(map(repr, kind))}, got {x!r}")
-        elif kind == "bool":
-            if not isinstance(x, bool):
-                raise InputError(f"{where}: {key} must be true or false, got {x!r}")
-        elif kind == "int":
-            if isinstance(x, bool) or not isinstance(x, int):
-                raise InputError(f"{where}: {key} must be an integer, got {x!r}")
-        elif kind == "table":
-            x = _table(x, f"{where}: {key}")
-        else:
-            x = _number(x, f"{where}: {key}")
-        out[key] = x
-    if method == "heuristic":
-        out.setdefault("rng", DEFAULT_SEED)
-    if method == "nlp" and out.get("warm_start") == "heuristic":
-        out["heuristic_options"] = dict(out.get("heuristic_options", {}))
-        out["heuristic_options"].setdefault("rng", DEFAULT_SEED)
-    return out
+    """The options as written, checked by the method's dataclass (`pacing.solvers.OPTIONS`)."""
+    value = dict(_table(value, where))
+    check = {k: v for k, v in value.items() if not (method == "nlp" and k == "warm_start" and v == NEIGHBOUR)}
+    for key in ("reuse", "progress"):
+        if key in check:
+            raise InputError(f"{where}: {key} is set by pacing batch (--no-reuse), not by the manifest")
+    OPTIONS[method].from_mapping(check, where)
+    return value
 
 
 def _sweep(value, where: str) -> dict[str, list[float]]:

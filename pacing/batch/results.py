@@ -14,12 +14,12 @@ from .manifest import RIDER_FIELDS, Case, canonical
 #: Columns of results.csv.  Inputs first, then the outcome; `wall_time_s` is
 #: the only column that differs between two runs of the same manifest.
 COLUMNS = (
-    "id", "course", "segments", "distance_m", "rider", *RIDER_FIELDS, "method", "options",
-    "status", "time_s", "time_hms", "constant_time_s", "gain_s", "gain_pct", "avg_power_w", "final_exertion",
+    "id", "course", "segments", "distance_m", "rider", *RIDER_FIELDS, "model", "method", "options",
+    "status", "total_time_s", "time_hms", "constant_time_s", "gain_s", "gain_pct", "avg_power_w", "final_exertion",
     "max_exertion", "iterations", "warm_start", "message", "wall_time_s",
 )
 #: Outcome columns shown only for a plan the solver vouches for.
-PLAN_COLUMNS = ("time_s", "time_hms", "gain_s", "gain_pct", "avg_power_w", "final_exertion", "max_exertion")
+PLAN_COLUMNS = ("total_time_s", "time_hms", "gain_s", "gain_pct", "avg_power_w", "final_exertion", "max_exertion")
 #: Columns a comparison of two runs ignores.
 VOLATILE = ("wall_time_s",)
 STATUSES = ("ok", "failed", "error", "pending")
@@ -29,7 +29,7 @@ def case_record(case: Case, course, output: dict | None) -> dict:
     """The case file's contents: the case's inputs and its output (None: not yet run)."""
     record = {"id": case.id, "source": case.source, "course": case.course.label,
               "course_options": dict(case.course.options), "rider": case.rider_label,
-              "rider_fields": case.rider, "method": case.method, "options": case.options}
+              "rider_fields": case.rider, "model": case.model, "method": case.method, "options": case.options}
     if course is not None and not isinstance(course, str):
         record["segments"] = course.n_segments
         record["distance_m"] = course.length_m
@@ -45,7 +45,8 @@ def row(case: Case, record: dict | None, course=None) -> dict:
     out = dict.fromkeys(COLUMNS, "")
     record = record or case_record(case, course, None)
     out.update(id=case.id, course=case.course.label, rider=case.rider_label, method=case.method,
-               options=canonical(case.options) if case.options else "")
+               options=canonical(case.options) if case.options else "",
+               model=canonical(case.model) if case.model else "")
     for key in ("segments", "distance_m"):
         out[key] = record.get(key, "")
     for key in RIDER_FIELDS:
@@ -55,7 +56,7 @@ def row(case: Case, record: dict | None, course=None) -> dict:
     if record.get("status") == "ok":
         for key in PLAN_COLUMNS:
             out[key] = record.get(key, "")
-        out["time_hms"] = hms(record["time_s"])
+        out["time_hms"] = hms(record["total_time_s"])
     elif record.get("status") in ("failed", "error"):
         out["iterations"] = record.get("iterations", "")
     out["message"] = " ".join(str(out["message"]).split())  # one line per row

@@ -48,7 +48,8 @@ def run_case(job: dict, course, reuse: bool = True, warm_job: dict | None = None
     Parameters
     ----------
     job : dict
-        ``id``, ``rider`` (fields of `pacing.Rider`), ``method``, ``options``.
+        ``id``, ``rider`` (fields of `pacing.Rider`), ``model`` (a model
+        table: ``preset`` and fields), ``method``, ``options``.
     course : Course
     reuse : bool
         Share the cached NLP of this segment count and warm-start from the
@@ -74,16 +75,18 @@ def run_case(job: dict, course, reuse: bool = True, warm_job: dict | None = None
 
 def _run(job, course, reuse, warm_job, warm_out, t0, cpu0) -> dict:
     from ..rider import Rider
+    from ..run import baseline, gain, solve
     from ..simulate import simulate
-    from ..solvers import solve
+    from .manifest import NEIGHBOUR, build_model
 
     rider = Rider(**job["rider"])
+    model = build_model(job.get("model", {}))
     method = job["method"]
     options = dict(job["options"])
     warm_from = None
     if method == "nlp":
         options["reuse"] = reuse
-        if options.get("warm_start", "neighbour") == "neighbour":
+        if options.get("warm_start", NEIGHBOUR) == NEIGHBOUR:
             options.pop("warm_start", None)
             if reuse and warm_out is not None and warm_out.get("status") == "ok" and warm_out.get("power_w"):
                 neighbour = Rider(**warm_job["rider"])
@@ -91,17 +94,15 @@ def _run(job, course, reuse, warm_job, warm_out, t0, cpu0) -> dict:
                 warm_from = warm_job["id"]
     if method == "heuristic":
         options["progress"] = False
-    constant_s = simulate(course, rider, rider.cp_w).total_time_s
-    result = solve(course, rider, method, **options)
-    time_s = result.total_time_s
+    base = baseline(course, rider, model=model)
+    result = solve(course, rider, method, model=model, options=options)
     out = {
         "id": job["id"],
         "status": "ok" if result.success else "failed",
         "message": result.message,
-        "time_s": time_s,
-        "constant_time_s": constant_s,
-        "gain_s": constant_s - time_s,
-        "gain_pct": 100.0 * (constant_s - time_s) / constant_s,
+        "total_time_s": result.total_time_s,
+        "constant_time_s": base.total_time_s,
+        **gain(result, base),
         "avg_power_w": result.avg_power_w,
         "final_exertion": result.final_exertion,
         "max_exertion": result.max_exertion,
@@ -120,8 +121,10 @@ def _run(job, course, reuse, warm_job, warm_out, t0, cpu0) -> dict:
 
 
 def _warm_label(job) -> str:
-    warm = job["options"].get("warm_start", "neighbour")
-    return "constant" if warm == "neighbour" else warm
+    from .manifest import NEIGHBOUR
+
+    warm = job["options"].get("warm_start", NEIGHBOUR)
+    return "constant" if warm == NEIGHBOUR else warm
 
 
 def _worker_name() -> str:

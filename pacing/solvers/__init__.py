@@ -1,19 +1,38 @@
-"""Solvers: every one is ``solve(course, rider, **options) -> Result``.
+"""Solvers: every method is a module with ``solve(course, rider, options, model) -> Result``.
 
-`solve` dispatches by name; an unknown name fails loudly.
+`METHODS` lists them and `OPTIONS` their option types; `pacing.solve`
+(`pacing.run.solve`) is the one entry point that dispatches by name, and
+an unknown name fails loudly.
 """
 from __future__ import annotations
 
 from importlib import import_module
 
 from ..errors import InputError
+from .options import ConstantOptions, HeuristicOptions, NLPOptions
 
+#: The methods, in the order `pacing.compare` runs them.
 METHODS = ("constant", "heuristic", "nlp")
+#: The option type of each method.
+OPTIONS = {"constant": ConstantOptions, "heuristic": HeuristicOptions, "nlp": NLPOptions}
 
 
-def solve(course, rider, method: str = "nlp", **options):
-    """Solve `course` for `rider` with the solver called `method`."""
+def check_method(method) -> str:
+    """`method`, or an `InputError` naming the known ones."""
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
-    module = import_module(f"{__name__}.{method}")
-    return module.solve(course, rider, **options)
+    return method
+
+
+def method_module(method: str):
+    """The module that implements `method`."""
+    return import_module(f"{__name__}.{check_method(method)}")
+
+
+def method_options(method: str, options=None, **values):
+    """The option instance of `method` from an instance, a mapping or keywords (unknown keys refused)."""
+    return OPTIONS[check_method(method)].make(options, **values)
+
+
+__all__ = ["METHODS", "OPTIONS", "ConstantOptions", "HeuristicOptions", "NLPOptions", "check_method",
+           "method_module", "method_options"]

@@ -11,8 +11,8 @@ import time
 
 from scipy.optimize import brentq
 
-from ..errors import InputError, SolveError
 from ..simulate import simulate
+from .options import ConstantOptions
 
 
 def best_power(course, rider, *, model=None, xtol_w: float = 1e-10) -> float:
@@ -28,33 +28,29 @@ def best_power(course, rider, *, model=None, xtol_w: float = 1e-10) -> float:
     return float(brentq(f, rider.cp_w, hi, xtol=xtol_w, rtol=1e-14))
 
 
-def solve(course, rider, *, power_w: float | None = None, best: bool = False, model=None, **_ignored):
+def solve(course, rider, options: ConstantOptions | dict | None = None, *, model=None, **values):
     """Ride at one power throughout.
 
     Parameters
     ----------
-    power_w : float, optional
-        The power [W]; default the critical power ``rider.cp_w``.
-    best : bool
-        Instead, the highest constant power whose maximum exertion is 1
-        (found by Brent's method on ``max E(P) - 1``).
+    options : ConstantOptions or mapping, optional
+        ``power_w`` [W] (default the critical power ``rider.cp_w``), or
+        ``best``: the highest constant power whose maximum exertion is 1
+        (Brent's method on ``max E(P) - 1``).  Keywords change fields.
     model : pacing.model.Model, optional
         Physics and fatigue model (default: the report's).
+
+    Returns
+    -------
+    Result
+        ``status`` 0, or 1 when the power exhausts the rider (`pacing.result.STATUS`).
     """
+    opts = ConstantOptions.make(options, **values)
     t0 = time.perf_counter()
-    if best:
-        power_w = best_power(course, rider, model=model)
-    elif power_w is None:
-        power_w = rider.cp_w
-    if not power_w > 0:
-        raise InputError(f"constant power must be positive, got {power_w!r}")
-    result = simulate(course, rider, float(power_w), model=model, method="constant")
-    result.wall_time_s = time.perf_counter() - t0
-    if result.max_exertion > 1.0 + 1e-9:
-        result.success = False
-        result.status = 1
-        result.message = f"constant {power_w:g} W exhausts the rider (max exertion {result.max_exertion:.4f})"
-    else:
-        result.message = f"constant {power_w:.6g} W" + (" (best constant)" if best else "")
-    result.extras["constant_power_w"] = float(power_w)
-    return result
+    power_w = best_power(course, rider, model=model) if opts.best else (opts.power_w or rider.cp_w)
+    result = simulate(course, rider, float(power_w), model=model)
+    exhausted = result.max_exertion > 1.0 + 1e-9
+    message = (f"constant {power_w:g} W exhausts the rider (max exertion {result.max_exertion:.4f})" if exhausted
+               else f"constant {power_w:.6g} W" + (" (best constant)" if opts.best else ""))
+    return result.replace(method="constant", success=not exhausted, status=int(exhausted), message=message,
+                          wall_time_s=time.perf_counter() - t0, extras={"constant_power_w": float(power_w)})

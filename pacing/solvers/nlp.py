@@ -48,9 +48,11 @@ import numpy as np
 
 from ..dynamics import resistive_force
 from ..errors import InputError
+from ..fatigue import cp3_rate
 from ..model import Model, segment_inputs
 from ..result import Result
 from ..simulate import simulate
+from .options import NLPOptions
 from .staged import StagedNLP
 
 #: The MATLAB's cap: a segment is dropped when P + deltaP + 0.05 Pm > Pm.
@@ -62,7 +64,7 @@ SPEED_MIN_MS = 0.1
 SCALARS = ("mass_kg", "crr", "cda_m2", "g_ms2", "pmax_w", "cp_w", "awc_j", "efficiency", "wheel_inertia_kg",
            "power_scale_w", "time_scale_s")
 #: Per-segment parameters.
-SEGMENT_PARAMETERS = ("distance_m", "slope", "rho_kg_m3", "headwind_ms", "crosswind_ms")
+SEGMENT_PARAMETERS = ("distance_m", "grade", "rho_kg_m3", "headwind_ms", "crosswind_ms")
 #: Parameters the sensitivities are taken with respect to: name, rider field, step per unit.
 SENSITIVITIES = (
     ("s_per_w_cp", "cp_w", 1.0),                  # seconds gained per +1 W of critical power
@@ -120,7 +122,7 @@ def make_segment(structure: Structure):
             speed = SPEED_SCALE_MS * w[index["speed"]]
         seg_time = seg["distance_m"] / speed
         # ---- dynamics: power balance --------------------------------------
-        force = resistive_force(speed, seg["slope"], seg["rho_kg_m3"], seg["headwind_ms"], seg["crosswind_ms"],
+        force = resistive_force(speed, seg["grade"], seg["rho_kg_m3"], seg["headwind_ms"], seg["crosswind_ms"],
                                 mass_kg=par["mass_kg"], crr=par["crr"], g_ms2=par["g_ms2"], cda_m2=par["cda_m2"],
                                 wind=structure.wind, sqrt=ca.sqrt)
         if structure.brake:
@@ -139,7 +141,7 @@ def make_segment(structure: Structure):
             constraints.append(e - e_prev * ca.exp(-b * seg_time / par["awc_j"]) - spend)
             constraints.append((a - b - power + par["cp_w"]) / ps)
         else:
-            rate = (par["pmax_w"] - par["cp_w"]) * (power - par["cp_w"]) / (par["awc_j"] * (par["pmax_w"] - power))
+            rate = cp3_rate(power, par["pmax_w"], par["cp_w"], par["awc_j"])
             constraints.append(e - e_prev - rate * seg_time)
         return seg_time / par["time_scale_s"], ca.vertcat(*constraints)
 
@@ -151,9 +153,8 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
 
     The plan that just exhausts the rider at the finish spreads exertion
     over the course as the optimum does, unlike critical power (E = 0
-    throughout): IPOPT usually needs fewer iterations from it (22 instead
-    of 26 on the proxy; with every extension on the riderman course at
-    10 m, 60 instead of 98), not always.  Under the report's model the
+    throughout), and IPOPT usually needs fewer iterations from it
+    (``benchmarks/bench_robustness.py`` measures both).  Under the report's model the
     optimum is the same from any start; under the non-convex extensions the
     start decides which local optimum IPOPT finds, and neither start finds
     the better one everywhere (``benchmarks/bench_robustness.py`` compares
@@ -174,11 +175,11 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
 def simulate_start(course, rider, power_w, model: Model, method: str) -> Result:
     """A start for IPOPT: `power_w` simulated under `model`, without inertia where one step cannot carry it."""
     try:
-        return simulate(course, rider, power_w, model=model, method=method)
+        return simulate(course, rider, power_w, model=model).replace(method=method)
     except InputError:
         if not model.inertia:
             raise
-        return simulate(course, rider, power_w, model=model.replace(inertia=False), method=method)
+        return simulate(course, rider, power_w, model=model.replace(inertia=False)).replace(method=method)
 
 
 def default_ipopt_options(tol: float = 1e-8) -> dict:
@@ -187,19 +188,13 @@ def default_ipopt_options(tol: float = 1e-8) -> dict:
     * ``mu_strategy`` adaptive with ``adaptive_mu_globalization``
       never-monotone-mode: from the best-constant guess (`initial_guess`)
       the default globalisation falls back to monotone mode on the
-      non-convex extensions and crawls (203 instead of 60 iterations on the
-      riderman course with every extension on, at 10 m).  On 40 cases of
-      ``benchmarks/bench_robustness.py``, run with both (2026-12-13), it
-      needed fewer iterations in 30 and more in 2, and both failed in the
-      same cases, where the inertia step cannot carry a rider up a wall
-      (docs/model.md).
+      non-convex extensions and crawls (docs/benchmarks.md, "NLP").
     * ``min_refinement_steps`` 0: IPOPT still checks each linear solve's
       residual and refines when it is too large, but skips the refinement
-      step it otherwise always takes (15 % of the proxy's solve time).
+      step it otherwise always takes.
     * MUMPS with the AMD ordering (``mumps_pivot_order`` 0): the KKT matrix
       of a chain of segments is banded, and AMD finds its fill-free order
-      cheaper than MUMPS's automatic choice (12 % less CPU per solve at
-      10,000 segments, the same iterates).
+      cheaper than MUMPS's automatic choice (the same iterates).
     """
     return {"tol": tol, "constr_viol_tol": 1e-10, "compl_inf_tol": 1e-9, "bound_relax_factor": 0.0,
             "print_level": 0, "sb": "yes", "max_iter": 3000, "mu_strategy": "adaptive",
@@ -296,11 +291,11 @@ class PacingNLP:
             mean = speed_var
         nlp_time = float(np.sum(course.distance_m / mean))
         extras = {"ipopt_status": status_text, "build_time_s": self.build_time_s, "warm_start": warm.method,
-                  "p_max_w": p_max_w, "p_min_w": p_min_w, "nlp_time_s": nlp_time, "model": model.name}
+                  "p_max_w": p_max_w, "p_min_w": p_min_w, "nlp_time_s": nlp_time}
         # ---- post-processing: every plan is re-checked by simulate --------
         rtol = 1e-6 if not st.brake else 1e-4  # braking spread over segments vs braking at the limit point
         try:
-            checked = simulate(course, rider, np.clip(power, p_min_w, p_max_w), model=model, method="nlp")
+            checked = simulate(course, rider, np.clip(power, p_min_w, p_max_w), model=model)
             feasible = (checked.max_exertion <= 1 + 1e-6
                         and abs(nlp_time - checked.total_time_s) <= rtol * nlp_time)
             if converged and not feasible:
@@ -314,9 +309,10 @@ class PacingNLP:
         extras["certified_global"] = bool(success and model.is_report and status_text == "Solve_Succeeded")
         if success and sensitivities:
             extras["sensitivities"] = self._sensitivities(sol, params, theta)
+        status = 0 if success else (1 if not converged else 2)
         return Result(course=course, rider=rider, power_w=checked.power_w, speed_ms=checked.speed_ms,
                       time_s=checked.time_s, exertion=checked.exertion, method="nlp", success=success,
-                      status=0 if success else 1, message=status_text, nit=int(stats.get("iter_count", 0)),
+                      status=status, message=status_text, nit=int(stats.get("iter_count", 0)), model=model,
                       wall_time_s=time.perf_counter() - t0, extras=extras, series=dict(checked.series))
 
     def _sensitivities(self, sol, params, theta) -> dict:
@@ -341,54 +337,50 @@ def get_problem(n: int, ipopt_options: dict | None = None, structure: Structure 
     return _cached_problem(n, structure or Structure(), options)
 
 
-def solve(course, rider, *, model: Model | None = None, warm_start="constant", tol: float = 1e-8,
-          p_min_w: float = 0.0, p_max_w: float | None = None, ipopt_options: dict | None = None,
-          sensitivities: bool = True, heuristic_options: dict | None = None, reuse: bool = True,
-          **_ignored) -> Result:
+def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Model | None = None,
+          **values) -> Result:
     """Fastest plan for `course` and `rider` (IPOPT through CasADi).
 
     Parameters
     ----------
+    options : NLPOptions or mapping, optional
+        ``warm_start`` ("constant": the best constant power, `initial_guess`;
+        "heuristic": a run of the report's heuristic with
+        ``heuristic_options``; or any `Result`), ``tol``, ``max_iter``,
+        ``p_min_w`` and ``p_max_w`` [W] (default 0 and 0.95 Pm),
+        ``ipopt_options`` (override `default_ipopt_options`),
+        ``sensitivities`` and ``reuse`` (the cached problem of this segment
+        count); keywords change fields.  See `NLPOptions`.
     model : Model, optional
         Physics and fatigue options (default: the report's model).
-    warm_start : {"constant", "heuristic"} or Result
-        Initial guess: the best constant power (`initial_guess`), a run of
-        the report's heuristic (with `heuristic_options`), or any `Result`.
-    tol : float
-        IPOPT's ``tol``.
-    p_min_w, p_max_w : float
-        Power bounds [W]; default 0 and 0.95 Pm.
-    ipopt_options : dict
-        Passed to IPOPT (override the defaults).
-    sensitivities : bool
-        Add seconds gained per unit of CP, W', mass and drag area.
-    reuse : bool
-        Use the cached problem for this segment count (False: build anew).
+
+    Returns
+    -------
+    Result
+        ``status`` as in `pacing.result.STATUS`; ``extras`` holds
+        ``ipopt_status``, ``certified_global`` and the sensitivities.
     """
+    opts = NLPOptions.make(options, **values)
     t0 = time.perf_counter()
     model = model or Model()
-    if isinstance(warm_start, Result):
-        warm = warm_start
+    if isinstance(opts.warm_start, Result):
+        warm = opts.warm_start
         if not model.is_report:  # re-simulate the warm start's powers under this model
-            warm = simulate_start(course, rider, np.clip(warm.power_w, p_min_w, None), model, warm.method)
-    elif warm_start == "constant":
-        warm = None
-    elif warm_start == "heuristic":
+            warm = simulate_start(course, rider, np.clip(warm.power_w, opts.p_min_w, None), model, warm.method)
+    elif opts.warm_start == "heuristic":
         from .heuristic import solve as heuristic
 
-        options = dict(heuristic_options or {})
-        options.setdefault("loops", 1)
-        warm = heuristic(course, rider, **options)
+        warm = heuristic(course, rider, opts.heuristic_options)
         if not model.is_report:
             warm = simulate_start(course, rider, warm.power_w, model, "heuristic")
     else:
-        raise InputError(f"unknown warm start {warm_start!r}; expected 'constant', 'heuristic' or a Result")
-    options = default_ipopt_options(tol)
-    options.update(ipopt_options or {})
+        warm = None
+    ipopt = default_ipopt_options(opts.tol)
+    ipopt["max_iter"] = opts.max_iter
+    ipopt.update(opts.ipopt_options or {})
     structure = Structure.of(model)
-    problem = (get_problem(course.n_segments, options, structure) if reuse
-               else PacingNLP(course.n_segments, structure, options))
-    result = problem.solve(course, rider, model=model, p_min_w=p_min_w, p_max_w=p_max_w, warm=warm,
-                           sensitivities=sensitivities)
-    result.wall_time_s = time.perf_counter() - t0
-    return result
+    problem = (get_problem(course.n_segments, ipopt, structure) if opts.reuse
+               else PacingNLP(course.n_segments, structure, ipopt))
+    result = problem.solve(course, rider, model=model, p_min_w=opts.p_min_w, p_max_w=opts.p_max_w, warm=warm,
+                           sensitivities=opts.sensitivities)
+    return result.replace(wall_time_s=time.perf_counter() - t0)

@@ -40,9 +40,8 @@ def _pattern(rows, cols, shape):
     return pattern, index
 
 
-#: Segments per flat SX block (see `_mapped`).  On the proxy, 32-segment blocks and an objective
-#: of its own (instead of sharing the constraints' function) cut IPOPT's callback time from 27 to
-#: 12 ms per solve; the blocks alone take about a fifth off each callback.
+#: Segments per flat SX block (see `_mapped`); the block size was chosen by
+#: ``benchmarks/bench_nlp.py`` (docs/benchmarks.md, "NLP").
 BLOCK = 32
 
 

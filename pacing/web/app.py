@@ -12,7 +12,8 @@ Routes
     The page.
 ``POST /api/solve``
     Multipart form: ``course_file`` (an upload) or ``track`` (a bundled
-    course), ``preset`` and the rider fields (`RIDER_FIELDS`), ``method``.
+    course), ``preset`` and the rider fields (`RIDER_FIELDS`),
+    ``model_preset`` and the model fields (`MODEL_FIELDS`), ``method``.
     200: the solve as JSON (`pacing.web.jobs.run_solve`) with download
     links.  4xx/5xx: ``{"error": "one line"}``: 400 no course, 404 unknown
     bundled course, 413 file over the limit, 422 bad form, impossible rider,
@@ -40,17 +41,19 @@ from collections import OrderedDict
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
-from pydantic import Field, create_model
+from pydantic import ConfigDict, Field, create_model
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..errors import InputError
+from ..model import PRESETS as MODEL_PRESETS
+from ..model import Model, make_model
 from ..rider import PRESETS, Rider
 from ..solvers import METHODS
 from .jobs import PoolFull, SolvePool, run_solve
@@ -58,8 +61,8 @@ from .jobs import PoolFull, SolvePool, run_solve
 log = logging.getLogger("pacing.web")
 
 HERE = Path(__file__).resolve().parent
-#: The repository's bundled courses and riders (absent in an installed wheel: then none are offered).
-TRACKS_DIR = HERE.parents[1] / "tracks"
+#: The bundled courses and riders: the package data (``tracks/`` links to it), so a wheel has them too.
+TRACKS_DIR = HERE.parent / "data"
 #: Largest course upload [bytes].
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 #: Extensions `pacing.io.read_course` knows; anything else is saved without one (read by content).
@@ -71,38 +74,68 @@ METHOD_LABELS = {"constant": "Constant critical power", "heuristic": "Heuristic 
 
 
 @dataclass(frozen=True)
-class RiderField:
-    """A `pacing.rider.Rider` field on the form: label, unit and the range the page accepts."""
+class FormField:
+    """A field of the form, derived from an option dataclass's `pacing.options.Spec`.
+
+    ``kind`` is ``"number"`` (with ``min`` and ``max``, the field's physical
+    bounds), or ``"select"`` (with ``choices``; a bool is the choice of
+    ``true`` and ``false``).  The same bounds are the HTML input constraints
+    and the server's typed validation; the dataclass then checks what is
+    left (critical power below maximum power).
+    """
 
     name: str
     label: str
     unit: str
-    min: float
-    max: float
     help: str
+    kind: str
+    min: float | None = None
+    max: float | None = None
+    choices: tuple = ()
 
 
-#: The rider fields on the page.  The same bounds become the HTML input
-#: constraints and the server's typed validation; `Rider` then checks the
-#: physics (positive values, critical power below maximum power).
-RIDER_FIELDS = (
-    RiderField("mass_kg", "Mass, rider and bike", "kg", 30, 250, "total mass m"),
-    RiderField("cp_w", "Critical power P0", "W", 50, 800, "power sustainable without fatigue"),
-    RiderField("pmax_w", "Maximum power Pm", "W", 100, 3000, "must be above the critical power"),
-    RiderField("awc_j", "Anaerobic work capacity A (W')", "J", 1000, 100000, "energy above P0 before exhaustion"),
-    RiderField("cda_m2", "Drag area c_wA", "m²", 0.1, 1.0, "0.25 on a time-trial bike, 0.4 upright"),
-    RiderField("crr", "Rolling resistance c_r", "–", 0, 0.05, "0.003 on good tyres and tarmac"),
-    RiderField("rho_kg_m3", "Air density ρ", "kg/m³", 0.5, 1.5, "1.2 at sea level, 20 °C"),
-)
+def form_fields(cls, names) -> tuple[FormField, ...]:
+    """The `FormField` of each named field of `cls`."""
+    specs = cls.specs()
+    out = []
+    for name in names:
+        spec = specs[name]
+        unit = "" if spec.unit in ("", "-") else spec.unit.replace("^2", "²").replace("^3", "³")
+        if spec.kind == "bool":
+            out.append(FormField(name, spec.label or name, unit, spec.help, "select", choices=("true", "false")))
+        elif spec.kind == "choice":
+            out.append(FormField(name, spec.label or name, unit, spec.help, "select", choices=spec.choices))
+        else:
+            out.append(FormField(name, spec.label or name, unit, spec.help, "number", spec.low, spec.high))
+    return tuple(out)
+
+
+#: The rider fields on the page.
+RIDER_FIELDS = form_fields(Rider, ("mass_kg", "cp_w", "pmax_w", "awc_j", "cda_m2", "crr", "rho_kg_m3"))
+#: The model fields on the page (beside the model preset).
+MODEL_FIELDS = form_fields(Model, ("inertia", "fatigue", "wind_speed_ms", "wind_from_deg"))
+
+
+def _form_type(f: FormField):
+    if f.kind == "number":
+        return (float | None, Field(None, ge=f.min, le=f.max, allow_inf_nan=False))
+    if f.choices == ("true", "false"):
+        return (bool | None, None)
+    return (Literal[f.choices] | None, None)
+
 
 SolveForm = create_model(
     "SolveForm",
+    __config__=ConfigDict(extra="forbid"),
     method=(Literal[METHODS], "nlp"),
     track=(str | None, Field(None, max_length=200)),
     preset=(str, Field("ecmi2009", max_length=200)),
-    **{f.name: (float | None, Field(None, ge=f.min, le=f.max, allow_inf_nan=False)) for f in RIDER_FIELDS},
+    model_preset=(Literal[tuple(MODEL_PRESETS)], "report"),
+    course_file=(Any, None),  # the upload, read by its own File() parameter; declared so that extra="forbid" lets it be
+    **{f.name: _form_type(f) for f in RIDER_FIELDS + MODEL_FIELDS},
 )
-SolveForm.__doc__ = "The solve form: method, bundled course, rider preset and fields (None: the preset's)."
+SolveForm.__doc__ = ("The solve form: method, bundled course, rider preset and fields, model preset and fields "
+                     "(None: the preset's).")
 
 
 def bundled_tracks(tracks_dir: Path | None = TRACKS_DIR) -> dict[str, Path]:
@@ -159,8 +192,9 @@ def _field_message(err: dict) -> str:
     """One pydantic error as a line a rider understands."""
     loc = [str(x) for x in err.get("loc", ()) if x not in ("body", "form")]
     key = loc[-1] if loc else "form"
-    labels = {f.name: f"{f.label} [{f.unit}]" for f in RIDER_FIELDS}
-    labels.update(method="Method", track="Bundled course", preset="Rider preset", course_file="Course file")
+    labels = {f.name: f"{f.label} [{f.unit}]" if f.unit else f.label for f in RIDER_FIELDS + MODEL_FIELDS}
+    labels.update(method="Method", track="Bundled course", preset="Rider preset", course_file="Course file",
+                  model_preset="Model preset")
     return f"{labels.get(key, key)}: {err.get('msg', 'invalid')}"
 
 
@@ -257,7 +291,9 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
     async def index(request: Request):
         return templates.TemplateResponse(request, "index.html", {
             "fields": RIDER_FIELDS,
+            "model_fields": MODEL_FIELDS,
             "presets": {k: r.to_dict() for k, r in presets.items()},
+            "model_presets": {k: make_model(k).to_dict() for k in MODEL_PRESETS},
             "tracks": list(tracks),
             "default_track": "ecmi2009-proxy.csv" if "ecmi2009-proxy.csv" in tracks else next(iter(tracks), None),
             "methods": METHOD_LABELS,
@@ -300,7 +336,8 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             if owned:
                 path.unlink(missing_ok=True)
 
-        job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "method": form.method}
+        job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "model": _model(form),
+               "method": form.method}
         try:
             future = state["pool"].submit(job, cleanup=cleanup)
         except PoolFull as exc:
@@ -346,6 +383,16 @@ def _rider(form, presets: dict[str, Rider]) -> Rider:
         return base.replace(**changes, name=f"{base.name} (edited)" if changes else base.name)
     except InputError as exc:
         raise HTTPException(422, f"impossible rider: {exc}") from None
+
+
+def _model(form) -> dict:
+    """The model of the form: its preset and the fields given (`pacing.model.make_model` checks them)."""
+    changes = {f.name: getattr(form, f.name) for f in MODEL_FIELDS if getattr(form, f.name) is not None}
+    try:
+        make_model(form.model_preset, **changes)
+    except InputError as exc:
+        raise HTTPException(422, f"impossible model: {exc}") from None
+    return {"preset": form.model_preset, **changes}
 
 
 async def _save_upload(upload: UploadFile, folder: Path, limit: int, shown: str, limit_mb: str) -> Path:

@@ -1,11 +1,11 @@
 """Solves for the web page: the CLI's code in a child process, a bounded pool, a time limit.
 
 `run_solve` is what one request asks for: read the course file, build the
-rider, solve with the method, and turn the `Result` into plain data for the
-page.  It goes through the same functions as ``pacing solve`` (the CLI's
-parser defaults, `pacing.cli.load_course`, `pacing.cli.solver_options`,
-`pacing.solvers.solve`, `pacing.output.write_result`), so the page and the
-command line give the same plan for the same file.
+rider and the model, solve with the method, and turn the `Result` into
+plain data for the page.  It calls the library layer as ``pacing solve``
+does (`pacing.io.read_course`, `pacing.model.make_model`, `pacing.run.solve`
+and `pacing.run.baseline` with their defaults, `pacing.output.write_result`),
+so the page and the command line give the same plan for the same file.
 
 `SolvePool` runs each solve in its own child process, at most `workers` at
 a time.  A request that finds every slot taken is refused at once
@@ -32,9 +32,11 @@ from typing import Callable
 
 import numpy as np
 
+from ..result import hms
+
 #: Modules the forkserver imports once, so that every child starts warm (scipy.signal, CasADi and
 #: pandas alone take over a second to import).
-PRELOAD = ["pacing.web.jobs", "pacing.cli", "pacing.io", "pacing.cleaning", "pacing.gps", "pacing.output",
+PRELOAD = ["pacing.web.jobs", "pacing.run", "pacing.io", "pacing.cleaning", "pacing.gps", "pacing.output",
            "pacing.plan", "pacing.solvers.constant", "pacing.solvers.heuristic", "pacing.solvers.nlp"]
 
 
@@ -72,51 +74,49 @@ def run_solve(job: dict) -> dict:
     ----------
     job : dict
         ``path`` (the server's copy of the course file), ``display_name``
-        (what the user calls it), ``rider`` (`pacing.rider.Rider` fields)
-        and ``method`` (``"constant"``, ``"heuristic"`` or ``"nlp"``).
+        (what the user calls it), ``rider`` (`pacing.rider.Rider` fields),
+        ``model`` (``preset`` and the `pacing.model.Model` fields changed)
+        and ``method`` (one of `pacing.solvers.METHODS`).
 
     Returns
     -------
     dict
         Plain JSON data: ``summary`` (the CLI's ``--json`` object),
-        ``baseline`` (constant critical power), ``gain_s``, ``gain_pct``,
-        ``profile`` (per-segment arrays), ``plan`` (per-km rows) and the
-        texts of ``plan.csv``, ``segments.csv`` and ``summary.json``.
+        ``baseline`` (constant critical power under the same model),
+        ``gain_s``, ``gain_pct``, ``profile`` (per-segment arrays), ``plan``
+        (per-km rows) and the texts of ``plan.csv``, ``segments.csv`` and
+        ``summary.json``.
 
     Raises
     ------
     InputError, SolveError
         As the CLI would: a bad file, an impossible rider, a failed solve.
     """
-    from ..cli import get_parser, load_course, solver_options
     from ..errors import SolveError
+    from ..io import read_course
+    from ..model import make_model
     from ..output import write_result
-    from ..plan import power_plan, write_plan
+    from ..plan import power_plan
     from ..rider import Rider
-    from ..solvers import solve
+    from ..run import baseline, gain, solve
 
     method = job["method"]
-    # The CLI's own defaults for `pacing solve FILE --method METHOD`.
-    args = get_parser().parse_args(["solve", str(job["path"]), "--method", method, "--quiet"])
     rider = Rider(**job["rider"])
-    course = load_course(args)
-    result = solve(course, rider, method, **solver_options(args, method))
+    changes = dict(job.get("model") or {})
+    model = make_model(changes.pop("preset", "report"), **changes)
+    course = read_course(job["path"])
+    result = solve(course, rider, method, model=model)
     if not result.success:
         raise SolveError(f"{method} on {job['display_name']}: {result.message} (status {result.status})")
-    if method == "constant":
-        baseline = result
-    else:
-        baseline = solve(course, rider, "constant", **solver_options(args, "constant"))
+    base = result if method == "constant" else baseline(course, rider, model=model)
 
     summary = result.summary()
     summary["course"] = job["display_name"]
-    base = baseline.total_time_s
     plan = power_plan(result, by="km")
     out_dir = tempfile.mkdtemp(prefix="pacing-web-out-")
     try:
         # the files of `pacing solve FILE --out DIR`, written by the same functions
-        written = write_result(result, out_dir) + [write_plan(plan, Path(out_dir) / "plan.csv")]
-        files = {p.name: p.read_text(encoding="utf-8") for p in written}
+        files = {p.name: p.read_text(encoding="utf-8") for p in write_result(result, out_dir, plan=plan)}
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
     # summary.json names the server's temporary copy; the user knows the file by its own name
@@ -124,16 +124,16 @@ def run_solve(job: dict) -> dict:
     c = course
     return _plain({
         "summary": summary,
-        "baseline": {"method": "constant", "time_s": base, "time_hms": baseline.summary()["time_hms"],
-                     "power_w": float(baseline.power_w[0])},
-        "gain_s": base - result.total_time_s,
-        "gain_pct": 100.0 * (base - result.total_time_s) / base,
+        "baseline": {"method": "constant", "total_time_s": base.total_time_s, "time_hms": hms(base.total_time_s),
+                     "power_w": float(base.power_w[0])},
+        **gain(result, base),
+        "model": model.describe(),
         "course": {"name": job["display_name"], "length_m": c.length_m, "ascent_m": c.ascent_m,
                    "segments": c.n_segments, "cleaned": "cleaning" in c.meta},
         "profile": {
             "distance_km": _rounded(c.cumulative_m / 1000.0, 5),
             "elevation_m": _rounded(c.z_m, 2),
-            "grade_pct": _rounded(100.0 * c.slope, 2),
+            "grade_pct": _rounded(100.0 * c.grade, 2),
             "power_w": _rounded(result.power_w, 1),
             "speed_kmh": _rounded(3.6 * result.speed_ms, 2),
             "exertion": _rounded(result.exertion, 4),

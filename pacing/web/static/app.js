@@ -3,13 +3,23 @@
 
 const $ = (id) => document.getElementById(id);
 const presets = JSON.parse($("presets").textContent);
-const RIDER_FIELDS = ["mass_kg", "cp_w", "pmax_w", "awc_j", "cda_m2", "crr", "rho_kg_m3"];
+const modelPresets = JSON.parse($("model-presets").textContent);
+// The form's fields are the server's (derived from the Rider and Model dataclasses).
+const FORM_FIELDS = JSON.parse($("form-fields").textContent);
+const RIDER_FIELDS = FORM_FIELDS.rider;
+const MODEL_FIELDS = FORM_FIELDS.model;
 const METHOD_NAMES = { constant: "constant critical power", heuristic: "heuristic", nlp: "NLP (optimal)" };
 
 function fillPreset() {
   const rider = presets[$("preset").value];
   for (const name of RIDER_FIELDS) $(name).value = rider[name];
   checkRider();
+}
+
+// A model preset sets every model field; the rider may then change some.
+function fillModel() {
+  const model = modelPresets[$("model_preset").value];
+  for (const name of MODEL_FIELDS) $(name).value = String(model[name]);
 }
 
 // Cross-field rule the HTML constraints cannot say: critical power below maximum power.
@@ -139,9 +149,10 @@ function renderPlot(data) {
 function render(data) {
   const s = data.summary, c = data.course;
   $("result-title").textContent = `${c.name}: ${(c.length_m / 1000).toFixed(2)} km, ` +
-    `${c.ascent_m.toFixed(0)} m of climbing, ${c.segments} segments; rider ${s.rider}; ${METHOD_NAMES[s.method]}`;
+    `${c.ascent_m.toFixed(0)} m of climbing, ${c.segments} segments; rider ${s.rider}; model ${s.model}; ` +
+    `${METHOD_NAMES[s.method]}`;
   $("summary-time-hms").textContent = s.time_hms;
-  $("summary-time-s").textContent = s.time_s.toFixed(1);
+  $("summary-time-s").textContent = s.total_time_s.toFixed(1);
   $("summary-gain-s").textContent = `${data.gain_s.toFixed(1)} s`;
   $("summary-gain-detail").textContent = `${data.gain_pct.toFixed(2)} % faster than constant ` +
     `${data.baseline.power_w.toFixed(0)} W (${data.baseline.time_hms})`;
@@ -166,6 +177,8 @@ async function submit(event) {
   body.append("method", method);
   body.append("preset", $("preset").value);
   for (const name of RIDER_FIELDS) body.append(name, $(name).value);
+  body.append("model_preset", $("model_preset").value);
+  for (const name of MODEL_FIELDS) body.append(name, $(name).value);
   if (source() === "upload") body.append("course_file", $("course-file").files[0]);
   else body.append("track", $("track").value);
 
@@ -199,6 +212,7 @@ async function submit(event) {
 }
 
 $("preset").addEventListener("change", fillPreset);
+$("model_preset").addEventListener("change", fillModel);
 for (const name of RIDER_FIELDS) $(name).addEventListener("input", checkRider);
 $("course-file").addEventListener("change", () => {
   if ($("course-file").files.length) $("source-upload").checked = true;
@@ -207,5 +221,6 @@ $("course-file").addEventListener("change", () => {
 for (const r of document.querySelectorAll('input[name="source"]')) r.addEventListener("change", checkCourse);
 $("solve-form").addEventListener("submit", submit);
 fillPreset();
+fillModel();
 checkCourse();
 document.body.dataset.ready = "1";

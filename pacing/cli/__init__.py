@@ -1,0 +1,62 @@
+"""Command line: ``pacing simulate|solve|compare|demo|serve|batch|calibrate ...``.
+
+A thin front end over the library layer (`pacing.run` and the modules it
+calls): each command parses its flags (derived from the option dataclasses,
+`pacing.cli.args`), calls the library, and formats what comes back.  Each
+command lives in a module of its own with ``register(subparsers)``.
+
+``main(argv)`` returns the exit status: 0 success, 1 a solve that failed,
+2 bad input (one line on stderr; a traceback only with ``--debug``).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import __version__
+from ..errors import PacingError, SolveError
+from . import batch, calibrate, demo, serve, solve
+
+#: The command modules, in the order ``--help`` lists them.
+COMMANDS = (solve, demo, serve, batch, calibrate)
+
+
+def get_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pacing", description="Optimal pacing of a cyclist over a known course.")
+    parser.add_argument("--version", action="version", version=f"pacing {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for module in COMMANDS:
+        module.register(sub)
+    return parser
+
+
+def _one_line(text: str) -> str:
+    """A message on one line (a file name may hold a newline)."""
+    return " ".join(str(text).split("\n")).replace("\r", " ")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = get_parser()
+    args = parser.parse_args(argv)
+    debug = getattr(args, "debug", False)
+    try:
+        return int(args.func(args) or 0)
+    except SolveError as exc:
+        if debug:
+            raise
+        print(f"pacing: solve failed: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    except PacingError as exc:
+        if debug:
+            raise
+        print(f"pacing: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the user gave cannot be read or written: bad input, one line
+        if debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"pacing: error: {_one_line(where + str(exc.strerror or exc))}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pacing: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,109 @@
+"""The options of each solver: one frozen dataclass per method (scipy's ``options=``).
+
+`pacing.solve` takes ``options=`` as an instance or a mapping, or the
+fields as keywords; an unknown key is an `InputError` naming it.  The CLI
+flags, the batch manifest's option tables and the web form are derived
+from these fields (`pacing.options`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..options import Options, option
+from ..validate import check_array, check_number
+
+#: IPOPT options a user may not set: they read or write files (nothing is written outside --out).
+FORBIDDEN_IPOPT_OPTIONS = ("output_file", "option_file_name", "print_options_documentation")
+
+
+@dataclass(frozen=True)
+class ConstantOptions(Options):
+    """Ride at one power throughout (`pacing.solvers.constant`)."""
+
+    label = "constant option"
+
+    power_w: float | None = option(None, "the power (default: the rider's critical power)", kind="float",
+                                   unit="W", low=0, low_open=True, high=5000, flag="--power")
+    best: bool = option(False, "instead, the highest constant power that never exhausts the rider",
+                        flag="--best-constant")
+
+
+@dataclass(frozen=True)
+class HeuristicOptions(Options):
+    """The report's greedy heuristic (`pacing.solvers.heuristic`)."""
+
+    label = "heuristic option"
+
+    loops: int = option(20, "independent greedy runs, the fastest is kept", low=1, high=10_000)
+    rng: object = option(2009, "random seed (an int >= 0; from Python also a numpy Generator, or None)",
+                         kind="any", nullable=True, flag="--seed", cli_kind="int")
+    delta_p_w: float = option(10.0, "power step deltaP", unit="W", low=1.0, high=500.0, flag="--delta-p")
+    p_down_w: float | None = option(None, "initial power on descents Pd (default 0: freewheel)", kind="float",
+                                    unit="W", low=0, high=5000, flag="--p-down")
+    p_init_w: object = option(None, "initial power elsewhere, one value or one per segment (default: CP)",
+                              kind="any", unit="W", flag="--p-init", cli_kind="float")
+    progress: bool = option(False, "a progress bar over the loops on stderr", flag="")
+
+    def _check(self):
+        rng = self.rng
+        if rng is not None and not isinstance(rng, np.random.Generator):
+            check_number(rng, "heuristic option rng (--seed)", low=0, high=2**63 - 1, integer=True)
+            object.__setattr__(self, "rng", int(rng))
+        if self.p_init_w is not None:
+            if np.ndim(self.p_init_w) == 0:
+                value = check_number(self.p_init_w, "heuristic option p_init_w", low=0, high=5000, unit="W")
+            else:
+                value = tuple(check_array(self.p_init_w, "p_init_w", low=0, high=5000))
+            object.__setattr__(self, "p_init_w", value)
+
+
+@dataclass(frozen=True)
+class NLPOptions(Options):
+    """The NLP solved by IPOPT through CasADi (`pacing.solvers.nlp`)."""
+
+    label = "nlp option"
+
+    warm_start: object = option("constant", "initial guess: the best constant power, or a run of the "
+                                "heuristic (from Python also a Result)", kind="any",
+                                choices=("constant", "heuristic"), cli_kind="choice")
+    tol: float = option(1e-8, "IPOPT's convergence tolerance", unit="-", low=1e-12, high=1e-2)
+    max_iter: int = option(3000, "IPOPT's iteration limit; a solve that hits it fails", low=0, high=100_000)
+    p_min_w: float = option(0.0, "lowest power of the plan", unit="W", low=0, high=5000, flag="--p-min")
+    p_max_w: float | None = option(None, "highest power of the plan (default 0.95 Pm, the report's cap)",
+                                   kind="float", unit="W", low=0, low_open=True, high=5000, flag="--p-max")
+    sensitivities: bool = option(True, "seconds gained per unit of CP, W', mass and drag area", flag="")
+    reuse: bool = option(True, "reuse the built NLP of this segment count and structure", flag="")
+    ipopt_options: object = option(None, "IPOPT options that override the defaults", kind="mapping", flag="")
+    heuristic_options: object = option(None, "options of the heuristic run a warm start 'heuristic' makes "
+                                       "(default: one loop)", kind="any", flag="")
+
+    def _check(self):
+        from ..result import Result
+
+        if not (isinstance(self.warm_start, Result) or self.warm_start in ("constant", "heuristic")):
+            raise InputError(f"nlp option warm_start must be 'constant', 'heuristic' or a Result, "
+                             f"got {self.warm_start!r}")
+        for key, value in (self.ipopt_options or {}).items():
+            if key in FORBIDDEN_IPOPT_OPTIONS:
+                raise InputError(f"nlp option ipopt_options: {key!r} is not allowed (it reads or writes files)")
+            if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+                raise InputError(f"nlp option ipopt_options: {key} must be a string or a number, got {value!r}")
+            if isinstance(value, float):
+                check_number(value, f"nlp option ipopt_options: {key}")
+        heuristic = self.heuristic_options
+        if not isinstance(heuristic, HeuristicOptions):
+            base = HeuristicOptions(loops=1)
+            heuristic = HeuristicOptions.from_mapping(heuristic or {}, "nlp option heuristic_options", base=base)
+        object.__setattr__(self, "heuristic_options", heuristic)
+        if self.p_max_w is not None and not self.p_min_w < self.p_max_w:
+            raise InputError(f"nlp options: p_min_w {self.p_min_w:g} W must be below p_max_w {self.p_max_w:g} W")
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        out["heuristic_options"] = self.heuristic_options.to_dict()
+        if not isinstance(out["warm_start"], str):
+            out["warm_start"] = f"Result({self.warm_start.method})"
+        return out
