@@ -34,49 +34,43 @@ def _module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _top_level_imports(path: Path) -> set[str]:
-    """The pacing modules `path` imports when it is imported (not inside functions)."""
+def _target(node: ast.ImportFrom, path: Path) -> str:
+    """The absolute module a ``from ... import`` names."""
+    if not node.level:
+        return node.module or ""
     module = _module_name(path)
-    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    base = (module if path.name == "__init__.py" else module.rsplit(".", 1)[0]).split(".")
+    base = base[:len(base) - node.level + 1]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _imports(path: Path, nodes) -> set[str]:
+    """The pacing modules the import statements `nodes` of `path` import."""
     out = set()
-    for node in ast.parse(path.read_text()).body:
+    for node in nodes:
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name.startswith("pacing")}
         elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[:len(base) - node.level + 1]
-                target = ".".join(base + ([node.module] if node.module else []))
-            else:
-                target = node.module or ""
-            if target.startswith("pacing"):
-                folder = PACKAGE.parent / target.replace(".", "/")
-                subs = {a.name for a in node.names if (folder / f"{a.name}.py").exists()
-                        or (folder / a.name / "__init__.py").exists()}
-                out |= {f"{target}.{name}" for name in subs}  # `from . import cli` imports pacing.cli
-                if len(subs) < len(node.names):
-                    out.add(target)
+            target = _target(node, path)
+            if not target.startswith("pacing"):
+                continue
+            folder = PACKAGE.parent / target.replace(".", "/")
+            subs = {a.name for a in node.names if (folder / f"{a.name}.py").exists()
+                    or (folder / a.name / "__init__.py").exists()}
+            out |= {f"{target}.{name}" for name in subs}  # `from . import cli` imports pacing.cli
+            if len(subs) < len(node.names):
+                out.add(target)
     return out
+
+
+def _top_level_imports(path: Path) -> set[str]:
+    """The pacing modules `path` imports when it is imported (not inside functions)."""
+    return _imports(path, ast.parse(path.read_text()).body)
 
 
 def _all_imports(path: Path) -> set[str]:
     """Every pacing module `path` imports anywhere (functions included)."""
-    names = set()
-    module = _module_name(path)
-    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names |= {a.name for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[:len(base) - node.level + 1]
-                target = ".".join(base + ([node.module] if node.module else []))
-            else:
-                target = node.module or ""
-            names.add(target)
-            names |= {f"{target}.{a.name}" for a in node.names}
-    return names
+    return _imports(path, ast.walk(ast.parse(path.read_text())))
 
 
 def test_no_library_module_imports_the_cli():

@@ -45,31 +45,29 @@ def add_plan_args(p: argparse.ArgumentParser, default: str | None = None) -> Non
     p.add_argument("--svg", action="store_true", help=svg_help)
 
 
-def register(sub) -> None:
-    p = sub.add_parser("simulate", help="finish time and exertion for a given power")
+def _course_command(sub, name: str, help_text: str) -> argparse.ArgumentParser:
+    """A command on one course file: course cleaning, model, rider and output flags."""
+    p = sub.add_parser(name, help=help_text)
     add_course_args(p)
     add_model_args(p)
     add_rider_arg(p)
     add_output_args(p)
+    return p
+
+
+def register(sub) -> None:
+    p = _course_command(sub, "simulate", "finish time and exertion for a given power")
     p.add_argument("--power", required=True, metavar="W|FILE",
                    help="constant power [W] or a CSV with one column power_w [W], one row per segment")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("solve", help="find the fastest power plan")
-    add_course_args(p)
-    add_model_args(p)
-    add_rider_arg(p)
-    add_output_args(p)
+    p = _course_command(sub, "solve", "find the fastest power plan")
     p.add_argument("--method", default="nlp", choices=METHODS)
     add_plan_args(p)
     add_method_args(p)
     p.set_defaults(func=cmd_solve)
 
-    p = sub.add_parser("compare", help="constant, heuristic and NLP side by side")
-    add_course_args(p)
-    add_model_args(p)
-    add_rider_arg(p)
-    add_output_args(p)
+    p = _course_command(sub, "compare", "constant, heuristic and NLP side by side")
     add_method_args(p)
     p.set_defaults(func=cmd_compare)
 
