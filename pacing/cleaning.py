@@ -6,7 +6,9 @@ counted in the cleaning report (``course.meta["cleaning"]``):
 1. consecutive points at the same latitude and longitude are dropped (a
    device standing still, a route planner's doubled vertex);
 2. latitude and longitude become metres east and north of the start
-   (azimuthal equidistant projection on WGS84, `pacing.geodesy`);
+   (azimuthal equidistant projection on WGS84, `pacing.geodesy`); the start
+   is kept in ``course.meta["origin"]`` (``lat_deg``, ``lon_deg``), so the
+   points can be put back on the map (`pacing.export` writes FIT courses);
 3. missing elevations are interpolated linearly in distance (held constant
    before the first and after the last known one); a track without any
    elevation is an error;
@@ -405,6 +407,8 @@ def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float 
         "track_name": track.name,
         "track_kind": track.kind,
         "track_parts": int(track.parts),
+        # x = y = 0 is the first point kept; `pacing.geodesy.east_north_to_lat_lon` maps x, y back
+        "origin": {"lat_deg": float(lat[0]), "lon_deg": float(lon[0]), "projection": "azimuthal equidistant, WGS84"},
         "cleaning": report,
     }
     recorded = track.recorded_summary()

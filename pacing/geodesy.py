@@ -10,7 +10,10 @@ algorithms, accurate to about 15 nm at any distance):
   points, the distances of the course;
 * `local_east_north`: the azimuthal equidistant projection around the
   start, ``x = r sin(a)``, ``y = r cos(a)`` with ``r`` the geodesic
-  distance from the start and ``a`` its azimuth there.  Distances from the
+  distance from the start and ``a`` its azimuth there;
+* `east_north_to_lat_lon`: its exact inverse (the direct geodesic problem
+  from the origin with azimuth ``atan2(x, y)`` and length ``hypot(x, y)``),
+  which puts a course's points back on the map for a FIT course file.  Distances from the
   start are exact; a segment at distance ``r`` from the start is
   lengthened by at most ``(r / R)^2 / 6`` (``R`` the earth's radius): 4e-5
   at 100 km, which no pacing result can see.  Directions are relative to
@@ -91,3 +94,34 @@ def local_east_north(lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
         a = np.radians(g["azi1"])
         x[i], y[i] = g["s12"] * np.sin(a), g["s12"] * np.cos(a)
     return x, y
+
+
+def east_north_to_lat_lon(x_m, y_m, origin_lat_deg: float, origin_lon_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Latitude and longitude of azimuthal equidistant coordinates around an origin.
+
+    The inverse of `local_east_north`: the point at (x, y) lies at the
+    geodesic distance ``hypot(x, y)`` from the origin, in the direction
+    ``atan2(x, y)`` clockwise from north there.
+
+    Parameters
+    ----------
+    x_m, y_m : array_like
+        East and north of the origin [m].
+    origin_lat_deg, origin_lon_deg : float
+        The origin (the point x = y = 0) [degrees], WGS84.
+
+    Returns
+    -------
+    lat_deg, lon_deg : numpy.ndarray
+        WGS84 latitude [degrees] and longitude [degrees, -180..180].
+    """
+    x = np.asarray(x_m, dtype=float).ravel()
+    y = np.asarray(y_m, dtype=float).ravel()
+    lat = np.empty(len(x))
+    lon = np.empty(len(x))
+    mask = Geodesic.LATITUDE | Geodesic.LONGITUDE | Geodesic.LONG_UNROLL
+    for i, (e, n) in enumerate(zip(x, y)):
+        g = _WGS84.Direct(origin_lat_deg, origin_lon_deg, float(np.degrees(np.arctan2(e, n))), float(np.hypot(e, n)),
+                          mask)
+        lat[i], lon[i] = g["lat2"], g["lon2"]
+    return lat, (lon + 180.0) % 360.0 - 180.0

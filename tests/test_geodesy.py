@@ -6,7 +6,7 @@ import pytest
 from geographiclib.geodesic import Geodesic
 
 from pacing.course import Course
-from pacing.geodesy import geodesic_length_m, geodesic_steps, local_east_north
+from pacing.geodesy import east_north_to_lat_lon, geodesic_length_m, geodesic_steps, local_east_north
 
 A_M = 6378137.0  # WGS84 semi-major axis
 
@@ -67,3 +67,19 @@ def test_azimuthal_equidistant_segments_keep_their_length():
     bound = (r / 6.35e6) ** 2 / 6
     assert np.all(np.abs(ratio - 1) < bound + 1e-9)
     assert np.sum(np.hypot(np.diff(x), np.diff(y))) == pytest.approx(length.sum(), rel=1e-4)
+
+
+def test_east_north_to_lat_lon_inverts_local_east_north():
+    lat = np.array([46.0, 46.01, 46.3, 45.9, 46.0])
+    lon = np.array([14.0, 14.02, 14.2, 14.6, 15.3])
+    x, y = local_east_north(lat, lon)
+    back_lat, back_lon = east_north_to_lat_lon(x, y, lat[0], lon[0])
+    assert np.abs(back_lat - lat).max() < 1e-12 and np.abs(back_lon - lon).max() < 1e-12
+
+
+def test_east_north_to_lat_lon_closed_forms():
+    a = 6378137.0  # along the equator a geodesic is the equator: a degree of longitude is a * pi / 180
+    lat, lon = east_north_to_lat_lon([a * np.pi / 180, -a * np.pi / 180], [0.0, 0.0], 0.0, 179.5)
+    assert np.allclose(lat, 0.0, atol=1e-12) and lon == pytest.approx([-179.5, 178.5], abs=1e-9)
+    lat, _ = east_north_to_lat_lon([0.0], [10_001_965.729], 0.0, 0.0)  # the WGS84 quarter meridian
+    assert lat[0] == pytest.approx(90.0, abs=1e-7)
