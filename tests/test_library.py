@@ -20,6 +20,7 @@ import pacing
 from pacing import InputError, Model
 from pacing.cli import get_parser, main
 from pacing.cli.args import flag_of
+from pacing.export import ExportOptions
 from pacing.options import Options
 from pacing.result import CORE_KEYS, STATUS
 from pacing.solvers import METHODS, OPTIONS
@@ -168,7 +169,7 @@ def test_unknown_model_field_is_refused():
         Model.realistic(inertial=False)
 
 
-@pytest.mark.parametrize("cls", [*OPTIONS.values(), Model, pacing.Rider])
+@pytest.mark.parametrize("cls", [*OPTIONS.values(), Model, pacing.Rider, ExportOptions])
 def test_options_validate_themselves_and_round_trip(cls):
     default = cls()
     assert cls.from_mapping(default.to_dict()) == default
@@ -183,7 +184,7 @@ def test_every_cli_flag_is_a_field_with_its_unit():
     parser = get_parser()
     solve = parser._subparsers._group_actions[0].choices["solve"]
     help_text = solve.format_help()
-    for cls in (*OPTIONS.values(), Model, pacing.cleaning.CourseOptions):
+    for cls in (*OPTIONS.values(), Model, pacing.cleaning.CourseOptions, ExportOptions):
         for name, spec in cls.specs().items():
             flag = flag_of(name, spec)
             if not flag:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ..errors import InputError, SolveError
 from ..solvers import METHODS, OPTIONS
@@ -45,6 +46,34 @@ def add_plan_args(p: argparse.ArgumentParser, default: str | None = None) -> Non
     p.add_argument("--svg", action="store_true", help=svg_help)
 
 
+def add_export_args(p: argparse.ArgumentParser) -> None:
+    """--export and the `pacing.export.ExportOptions` flags (files for head units and trainers)."""
+    from ..export import FORMATS, ExportOptions
+
+    made = "; ".join(f"{k}: {', '.join(v)}" for k, v in FORMATS.items())
+    g = p.add_argument_group("files for head units and trainers (--export)")
+    g.add_argument("--export", metavar="FORMATS",
+                   help=f"with --out, write the plan's targets for a head unit or a trainer too, comma-separated "
+                        f"({made})")
+    add_options(g, ExportOptions, group_name="export")
+
+
+def export_request(args):
+    """The formats and `ExportOptions` of the parsed flags, checked before anything is solved; None without --export."""
+    from ..export import ExportOptions, parse_formats
+    from .args import flag_of
+
+    values = read_options(args, ExportOptions, group_name="export")
+    if not args.export:
+        if values:
+            flags = ", ".join(flag_of(k, ExportOptions.specs()[k]) for k in values)
+            raise InputError(f"{flags}: only for the files of --export")
+        return None
+    if not args.out:
+        raise InputError("--export needs --out DIR: the folder the files are written to")
+    return parse_formats(args.export), ExportOptions(**values)
+
+
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="finish time and exertion for a given power")
     add_course_args(p)
@@ -62,6 +91,7 @@ def register(sub) -> None:
     add_output_args(p)
     p.add_argument("--method", default="nlp", choices=METHODS)
     add_plan_args(p)
+    add_export_args(p)
     add_method_args(p)
     p.set_defaults(func=cmd_solve)
 
@@ -99,6 +129,7 @@ def cmd_solve(args) -> int:
 
     if args.svg and not args.out:
         raise InputError("--svg needs --out DIR")
+    export = export_request(args)
     rider = resolve_rider(args.rider)
     course = load_course(args)
     model = load_model(args, course)
@@ -106,9 +137,21 @@ def cmd_solve(args) -> int:
     if not result.success:
         raise SolveError(f"{args.method} on {course.name}: {result.message} (status {result.status})")
     plan = power_plan(result, by=args.plan or "km") if (args.out or args.plan) else None
+    exported = None
+    if export is not None:  # built in memory first: a bad option writes nothing
+        from ..export import export_plan
+
+        formats, export_options = export
+        exported = export_plan(plan, course, rider, formats, export_options)
     if args.out:
         write_result(result, args.out, plan=plan)
         save_figures({args.method: result}, args.out, svg=args.svg)
+        if exported is not None:
+            from ..export import write_exports
+
+            write_exports(exported, args.out)
+            for note in exported.notes:
+                print(f"pacing: note: {note}", file=sys.stderr)
     summary = result.summary()
     if args.json and args.plan:
         summary["plan"] = plan.to_dict("records")
