@@ -6,6 +6,7 @@ two share the solver code, so any difference is a bug in the page.
 """
 from __future__ import annotations
 
+import io
 import json
 import re
 import socket
@@ -15,6 +16,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 pytest.importorskip("fastapi", reason="the web extra (pip install 'pacing[web]') is not installed")
@@ -113,6 +115,64 @@ def test_bundled_course_nlp_equals_cli(client, capsys, tmp_path):
     assert len(prof["power_w"]) == ref["segments"] == len(prof["distance_km"]) - 1
 
 
+def test_head_unit_downloads_agree_with_the_cli(client, capsys, tmp_path):
+    from pacing import get_preset, read_course
+
+    from .test_export import check_course_fit, check_workout_fit, fit_frames
+
+    r = client.post("/api/solve", data={"track": "ecmi2009-proxy.csv", "method": "nlp", "plan": "climb",
+                                        "ftp_w": "400", "band_pct": "3"})
+    assert r.status_code == 200, r.text
+    data = r.json()
+    assert data["plan_by"] == "climb" and data["export"]["ftp_w"] == 400
+    assert len(data["export"]["notes"]) == 1 and "nominal origin" in data["export"]["notes"][0]
+    cli_json(capsys, "solve", str(PROXY), "--method", "nlp", "--plan", "climb", "--out", str(tmp_path),
+             "--export", "fit,zwo,erg,mrc", "--ftp", "400", "--power-band", "3")
+    got = {}
+    for name, media in (("workout.fit", "application/vnd.ant.fit"), ("course.fit", "application/vnd.ant.fit"),
+                        ("workout.zwo", "application/xml"), ("workout.erg", "text/plain"),
+                        ("workout.mrc", "text/plain"), ("plan.csv", "text/csv")):
+        g = client.get(data["downloads"][name])
+        assert g.status_code == 200 and g.headers["content-type"].startswith(media), name
+        assert g.headers["content-disposition"] == f'attachment; filename="{name}"'
+        got[name] = g.content
+    # the text files are the CLI's to the byte; the FIT files differ only in their creation time
+    for name in ("workout.zwo", "workout.erg", "workout.mrc", "plan.csv"):
+        assert got[name] == (tmp_path / name).read_bytes(), name
+    plan = pd.read_csv(io.BytesIO(got["plan.csv"]))
+    check_workout_fit(got["workout.fit"], plan, band_pct=3.0)
+    check_course_fit(got["course.fit"], plan, read_course(PROXY), (0.0, 0.0))
+    for name in ("workout.fit", "course.fit"):
+        ours = [(f.name, [(x.name, x.value) for x in f.fields if x.name not in ("timestamp", "time_created",
+                                                                              "start_time")])
+                for f in fit_frames(got[name])]
+        cli = [(f.name, [(x.name, x.value) for x in f.fields if x.name not in ("timestamp", "time_created",
+                                                                             "start_time")])
+               for f in fit_frames((tmp_path / name).read_bytes())]
+        assert ours == cli, name
+    assert get_preset("ecmi2009").cp_w != 400  # the FTP given, not the rider's CP
+
+
+def test_uploaded_gpx_course_fit_is_at_its_own_position(client):
+    from .test_export import SEMICIRCLE_DEG, fit_frames
+
+    r = client.post("/api/solve", data={"method": "constant"},
+                    files={"course_file": ("My Hill.gpx", gpx_hill().encode(), "application/gpx+xml")})
+    assert r.status_code == 200, r.text
+    data = r.json()
+    assert data["export"]["notes"] == [] and data["export"]["origin"] == [46.0, 14.0]
+    frames = fit_frames(client.get(data["downloads"]["course.fit"]).content)
+    (course,) = [f for f in frames if f.name == "course"]
+    assert course.get_value("name") == "My Hill"  # the user's file name, not the server's copy
+    first = next(f for f in frames if f.name == "record")
+    assert first.get_value("position_lat") * SEMICIRCLE_DEG == pytest.approx(46.0, abs=1e-7)
+    assert first.get_value("position_long") * SEMICIRCLE_DEG == pytest.approx(14.0, abs=1e-7)
+    # an origin is only for a course without one
+    r = client.post("/api/solve", data={"method": "constant", "origin_lat_deg": "1", "origin_lon_deg": "2"},
+                    files={"course_file": ("My Hill.gpx", gpx_hill().encode(), "application/gpx+xml")})
+    assert_clean_error(r, 422, "My Hill.gpx", "own position")
+
+
 def test_uploaded_gpx_equals_cli_and_is_removed(client, capsys, tmp_path):
     path = tmp_path / "hill.gpx"
     path.write_text(gpx_hill(), encoding="utf-8")
@@ -208,6 +268,9 @@ def test_oversized_upload_is_413_with_the_limit():
     ({"method": "fastest"}, 422, ("Method",)),
     ({"track": "../../etc/passwd"}, 404, ("no bundled course",)),
     ({"track": ""}, 400, ("no course",)),
+    ({"plan": "hourly"}, 422, ("Targets",)),
+    ({"ftp_w": "5"}, 422, ("FTP [W]", "greater than or equal to 10")),
+    ({"origin_lat_deg": "45"}, 422, ("head-unit files", "give both or neither")),
 ])
 def test_bad_rider_or_form_is_4xx(client, fields, status, words):
     data = {"track": "ecmi2009-proxy.csv", "method": "nlp", **fields}

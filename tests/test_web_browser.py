@@ -137,6 +137,13 @@ def test_gpx_upload_solved_with_nlp_shows_the_cli_time(server, tmp_path, capsys)
             assert rows == math.ceil(ref["distance_m"] / 1000)
             assert page.get_attribute("#download-segments", "href").startswith("/api/results/")
             assert page.is_hidden("#error")
+            # the head-unit files beside plan.csv, fetched as the browser would (FIT: bytes with its header)
+            for link in ("workout-fit", "course-fit", "workout-zwo", "workout-erg", "workout-mrc"):
+                assert page.get_attribute(f"#download-{link}", "href").startswith("/api/results/"), link
+            head = page.evaluate("async () => { const r = await fetch(document.querySelector('#download-workout-fit')"
+                                 ".href); return Array.from(new Uint8Array(await r.arrayBuffer()).slice(0, 12)); }")
+            assert head[0] == 14 and bytes(head[8:12]) == b".FIT"
+            assert page.is_hidden("#export-notes")  # a GPX course is on the map: no note
 
             # the realistic model with wind, set on the form: the time of --preset realistic --wind 4@270
             page.select_option("#model_preset", "realistic")

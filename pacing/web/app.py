@@ -13,14 +13,22 @@ Routes
 ``POST /api/solve``
     Multipart form: ``course_file`` (an upload) or ``track`` (a bundled
     course), ``preset`` and the rider fields (`RIDER_FIELDS`),
-    ``model_preset`` and the model fields (`MODEL_FIELDS`), ``method``.
+    ``model_preset`` and the model fields (`MODEL_FIELDS`), ``method``,
+    ``plan`` (``km`` or ``climb``) and the export fields (`EXPORT_FIELDS`,
+    all optional).
     200: the solve as JSON (`pacing.web.jobs.run_solve`) with download
     links.  4xx/5xx: ``{"error": "one line"}``: 400 no course, 404 unknown
     bundled course, 413 file over the limit, 422 bad form, impossible rider,
     unreadable or infeasible course, failed or timed-out solve; 503 every
     solve slot taken.
-``GET /api/results/{token}/{plan.csv|segments.csv|summary.json}``
-    The files of a recent solve (the last `RESULTS_KEPT`, in memory).
+``GET /api/results/{token}/{name}``
+    The files of a recent solve (the last `RESULTS_KEPT`, in memory), each
+    of `DOWNLOADS`: ``plan.csv``, ``segments.csv``, ``summary.json`` and the
+    head-unit and trainer files of `pacing.export` (``workout.fit``,
+    ``course.fit``, ``workout.zwo``, ``workout.erg``, ``workout.mrc``),
+    which the form's ``plan`` (per km or per climb) and export fields
+    (`EXPORT_FIELDS`) shape.  FIT files are sent as bytes
+    (``application/vnd.ant.fit``), the others as UTF-8 text.
 
 Uploads are copied to server-named temporary files (the client's name is
 used only for display and for a recognised extension) and removed when the
@@ -52,8 +60,11 @@ from pydantic import ConfigDict, Field, create_model
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..errors import InputError
+from ..export import FILES as EXPORT_FILES
+from ..export import ExportOptions
 from ..model import PRESETS as MODEL_PRESETS
 from ..model import Model, make_model
+from ..plan import PLAN_BY
 from ..rider import PRESETS, Rider
 from ..solvers import METHODS
 from .jobs import PoolFull, SolvePool, run_solve
@@ -69,6 +80,12 @@ MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 COURSE_SUFFIXES = (".csv", ".gpx", ".tcx", ".fit")
 #: Solves whose files stay downloadable.
 RESULTS_KEPT = 64
+#: The files of a solve the page offers.
+DOWNLOADS = ("plan.csv", "segments.csv", "summary.json") + EXPORT_FILES
+MEDIA_TYPES = {".csv": "text/csv; charset=utf-8", ".json": "application/json; charset=utf-8",
+               ".fit": "application/vnd.ant.fit", ".zwo": "application/xml; charset=utf-8",
+               ".erg": "text/plain; charset=utf-8", ".mrc": "text/plain; charset=utf-8"}
+PLAN_LABELS = {"km": "per kilometre", "climb": "per climb, descent and flat"}
 METHOD_LABELS = {"constant": "Constant critical power", "heuristic": "Heuristic (the report's greedy search)",
                  "nlp": "NLP (optimal, CasADi + IPOPT)"}
 
@@ -81,7 +98,8 @@ class FormField:
     bounds), or ``"select"`` (with ``choices``; a bool is the choice of
     ``true`` and ``false``).  The same bounds are the HTML input constraints
     and the server's typed validation; the dataclass then checks what is
-    left (critical power below maximum power).
+    left (critical power below maximum power).  ``optional``: the field may
+    be left empty (its default is None, "the method's default").
     """
 
     name: str
@@ -92,6 +110,7 @@ class FormField:
     min: float | None = None
     max: float | None = None
     choices: tuple = ()
+    optional: bool = False
 
 
 def form_fields(cls, names) -> tuple[FormField, ...]:
@@ -106,7 +125,8 @@ def form_fields(cls, names) -> tuple[FormField, ...]:
         elif spec.kind == "choice":
             out.append(FormField(name, spec.label or name, unit, spec.help, "select", choices=spec.choices))
         else:
-            out.append(FormField(name, spec.label or name, unit, spec.help, "number", spec.low, spec.high))
+            out.append(FormField(name, spec.label or name, unit, spec.help, "number", spec.low, spec.high,
+                                 optional=spec.nullable))
     return tuple(out)
 
 
@@ -114,6 +134,8 @@ def form_fields(cls, names) -> tuple[FormField, ...]:
 RIDER_FIELDS = form_fields(Rider, ("mass_kg", "cp_w", "pmax_w", "awc_j", "cda_m2", "crr", "rho_kg_m3"))
 #: The model fields on the page (beside the model preset).
 MODEL_FIELDS = form_fields(Model, ("inertia", "fatigue", "wind_speed_ms", "wind_from_deg"))
+#: The fields of the head-unit and trainer files (`pacing.export.ExportOptions`), all of them.
+EXPORT_FIELDS = form_fields(ExportOptions, tuple(ExportOptions.specs()))
 
 
 def _form_type(f: FormField):
@@ -131,11 +153,12 @@ SolveForm = create_model(
     track=(str | None, Field(None, max_length=200)),
     preset=(str, Field("ecmi2009", max_length=200)),
     model_preset=(Literal[tuple(MODEL_PRESETS)], "report"),
+    plan=(Literal[PLAN_BY], "km"),
     course_file=(Any, None),  # the upload, read by its own File() parameter; declared so that extra="forbid" lets it be
-    **{f.name: _form_type(f) for f in RIDER_FIELDS + MODEL_FIELDS},
+    **{f.name: _form_type(f) for f in RIDER_FIELDS + MODEL_FIELDS + EXPORT_FIELDS},
 )
 SolveForm.__doc__ = ("The solve form: method, bundled course, rider preset and fields, model preset and fields "
-                     "(None: the preset's).")
+                     "(None: the preset's), plan sections and export fields (None: the default).")
 
 
 def bundled_tracks(tracks_dir: Path | None = TRACKS_DIR) -> dict[str, Path]:
@@ -192,9 +215,10 @@ def _field_message(err: dict) -> str:
     """One pydantic error as a line a rider understands."""
     loc = [str(x) for x in err.get("loc", ()) if x not in ("body", "form")]
     key = loc[-1] if loc else "form"
-    labels = {f.name: f"{f.label} [{f.unit}]" if f.unit else f.label for f in RIDER_FIELDS + MODEL_FIELDS}
+    labels = {f.name: f"{f.label} [{f.unit}]" if f.unit else f.label
+              for f in RIDER_FIELDS + MODEL_FIELDS + EXPORT_FIELDS}
     labels.update(method="Method", track="Bundled course", preset="Rider preset", course_file="Course file",
-                  model_preset="Model preset")
+                  model_preset="Model preset", plan="Targets")
     return f"{labels.get(key, key)}: {err.get('msg', 'invalid')}"
 
 
@@ -292,6 +316,9 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
         return templates.TemplateResponse(request, "index.html", {
             "fields": RIDER_FIELDS,
             "model_fields": MODEL_FIELDS,
+            "export_fields": EXPORT_FIELDS,
+            "export_defaults": ExportOptions().to_dict(),
+            "plans": PLAN_LABELS,
             "presets": {k: r.to_dict() for k, r in presets.items()},
             "model_presets": {k: make_model(k).to_dict() for k in MODEL_PRESETS},
             "tracks": list(tracks),
@@ -337,7 +364,7 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
                 path.unlink(missing_ok=True)
 
         job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "model": _model(form),
-               "method": form.method}
+               "method": form.method, "plan": form.plan, "export": _export(form)}
         try:
             future = state["pool"].submit(job, cleanup=cleanup)
         except PoolFull as exc:
@@ -354,18 +381,19 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             return _error(422, prefix + message)
         files = value.pop("files")
         token = store.put(files)
-        value["downloads"] = {name: f"/api/results/{token}/{name}" for name in ("plan.csv", "segments.csv", "summary.json")}
+        value["downloads"] = {name: f"/api/results/{token}/{name}" for name in DOWNLOADS if name in files}
         value["rider"] = rider.to_dict()
         return JSONResponse(value)
 
     @app.get("/api/results/{token}/{name}")
-    async def download(token: str, name: Literal["plan.csv", "segments.csv", "summary.json"]):
+    async def download(token: str, name: Literal[DOWNLOADS]):
         files = store.get(token)
         if files is None or name not in files:
             raise HTTPException(404, "no such result: it may be older than the last "
                                      f"{RESULTS_KEPT} solves; solve again")
-        media = "application/json" if name.endswith(".json") else "text/csv"
-        return Response(files[name], media_type=f"{media}; charset=utf-8",
+        content = files[name]  # str (text files) or bytes (FIT)
+        body = content.encode("utf-8") if isinstance(content, str) else bytes(content)
+        return Response(body, media_type=MEDIA_TYPES[Path(name).suffix],
                         headers={"Content-Disposition": f'attachment; filename="{name}"'})
 
     return app
@@ -393,6 +421,16 @@ def _model(form) -> dict:
     except InputError as exc:
         raise HTTPException(422, f"impossible model: {exc}") from None
     return {"preset": form.model_preset, **changes}
+
+
+def _export(form) -> dict:
+    """The export fields given on the form (`pacing.export.ExportOptions` checks them together)."""
+    values = {f.name: getattr(form, f.name) for f in EXPORT_FIELDS if getattr(form, f.name) is not None}
+    try:
+        ExportOptions(**values)
+    except InputError as exc:
+        raise HTTPException(422, f"head-unit files: {exc}") from None
+    return values
 
 
 async def _save_upload(upload: UploadFile, folder: Path, limit: int, shown: str, limit_mb: str) -> Path:
@@ -464,5 +502,5 @@ def serve(host: str = "127.0.0.1", port: int = 8000, **app_options) -> int:
     return 0
 
 
-__all__ = ["create_app", "serve", "RIDER_FIELDS", "MAX_UPLOAD_BYTES", "bundled_tracks", "display_name",
-           "safe_suffix"]
+__all__ = ["create_app", "serve", "RIDER_FIELDS", "EXPORT_FIELDS", "DOWNLOADS", "MAX_UPLOAD_BYTES", "bundled_tracks",
+           "display_name", "safe_suffix"]

@@ -37,7 +37,8 @@ from ..result import hms
 #: Modules the forkserver imports once, so that every child starts warm (scipy.signal, CasADi and
 #: pandas alone take over a second to import).
 PRELOAD = ["pacing.web.jobs", "pacing.run", "pacing.io", "pacing.cleaning", "pacing.gps", "pacing.output",
-           "pacing.plan", "pacing.solvers.constant", "pacing.solvers.heuristic", "pacing.solvers.nlp"]
+           "pacing.plan", "pacing.solvers.constant", "pacing.solvers.heuristic", "pacing.solvers.nlp",
+           "pacing.export.fit", "pacing.export.indoor", "fit_tool.fit_file_builder"]
 
 
 class PoolFull(Exception):
@@ -76,7 +77,10 @@ def run_solve(job: dict) -> dict:
         ``path`` (the server's copy of the course file), ``display_name``
         (what the user calls it), ``rider`` (`pacing.rider.Rider` fields),
         ``model`` (``preset`` and the `pacing.model.Model` fields changed)
-        and ``method`` (one of `pacing.solvers.METHODS`).
+        and ``method`` (one of `pacing.solvers.METHODS`); optionally
+        ``plan`` (``"km"``, the default, or ``"climb"``: the sections of
+        `pacing.plan.power_plan`) and ``export`` (`pacing.export.ExportOptions`
+        fields).
 
     Returns
     -------
@@ -84,8 +88,11 @@ def run_solve(job: dict) -> dict:
         Plain JSON data: ``summary`` (the CLI's ``--json`` object),
         ``baseline`` (constant critical power under the same model),
         ``gain_s``, ``gain_pct``, ``profile`` (per-segment arrays), ``plan``
-        (per-km rows) and the texts of ``plan.csv``, ``segments.csv`` and
-        ``summary.json``.
+        (its rows), ``export`` (FTP and notes of the head-unit files) and
+        ``files``: the texts of ``plan.csv``, ``segments.csv`` and
+        ``summary.json``, and the files of `pacing.export.FILES` (bytes for
+        FIT, text for the others), all as ``pacing solve FILE --out DIR
+        --export fit,zwo,erg,mrc`` writes them.
 
     Raises
     ------
@@ -93,6 +100,7 @@ def run_solve(job: dict) -> dict:
         As the CLI would: a bad file, an impossible rider, a failed solve.
     """
     from ..errors import SolveError
+    from ..export import FORMATS, export_plan
     from ..io import read_course
     from ..model import make_model
     from ..output import write_result
@@ -112,17 +120,21 @@ def run_solve(job: dict) -> dict:
 
     summary = result.summary()
     summary["course"] = job["display_name"]
-    plan = power_plan(result, by="km")
+    plan = power_plan(result, by=job.get("plan") or "km")
+    exported = export_plan(plan, course, rider, tuple(FORMATS), job.get("export") or {},
+                           name=job["display_name"])
     out_dir = tempfile.mkdtemp(prefix="pacing-web-out-")
     try:
         # the files of `pacing solve FILE --out DIR`, written by the same functions
-        files = {p.name: p.read_text(encoding="utf-8") for p in write_result(result, out_dir, plan=plan)}
+        files: dict = {p.name: p.read_text(encoding="utf-8") for p in write_result(result, out_dir, plan=plan)}
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
     # summary.json names the server's temporary copy; the user knows the file by its own name
     files["summary.json"] = json.dumps(_plain(summary), indent=2) + "\n"
+    for name, data in exported.files.items():  # FIT stays bytes; the text formats are UTF-8
+        files[name] = data if name.endswith(".fit") else data.decode("utf-8")
     c = course
-    return _plain({
+    return {**_plain({
         "summary": summary,
         "baseline": {"method": "constant", "total_time_s": base.total_time_s, "time_hms": hms(base.total_time_s),
                      "power_w": float(base.power_w[0])},
@@ -138,10 +150,11 @@ def run_solve(job: dict) -> dict:
             "speed_kmh": _rounded(3.6 * result.speed_ms, 2),
             "exertion": _rounded(result.exertion, 4),
         },
+        "plan_by": plan.attrs["by"],
         "plan_columns": list(plan.columns),
         "plan": plan.to_dict(orient="records"),
-        "files": files,
-    })
+        "export": {"ftp_w": exported.ftp_w, "origin": list(exported.origin), "notes": list(exported.notes)},
+    }), "files": files}
 
 
 def _child(target: Callable[[dict], dict], job: dict, conn) -> None:

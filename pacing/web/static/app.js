@@ -8,6 +8,12 @@ const modelPresets = JSON.parse($("model-presets").textContent);
 const FORM_FIELDS = JSON.parse($("form-fields").textContent);
 const RIDER_FIELDS = FORM_FIELDS.rider;
 const MODEL_FIELDS = FORM_FIELDS.model;
+const EXPORT_FIELDS = FORM_FIELDS.export;
+const PLAN_TITLES = { km: "Power plan, kilometre by kilometre", climb: "Power plan, climb by climb (and descents, flats)" };
+// The head-unit and trainer files and the links that offer them.
+const EXPORT_LINKS = { "workout.fit": "download-workout-fit", "course.fit": "download-course-fit",
+                       "workout.zwo": "download-workout-zwo", "workout.erg": "download-workout-erg",
+                       "workout.mrc": "download-workout-mrc" };
 const METHOD_NAMES = { constant: "constant critical power", heuristic: "heuristic", nlp: "NLP (optimal)" };
 
 function fillPreset() {
@@ -161,6 +167,11 @@ function render(data) {
   $("download-plan").href = data.downloads["plan.csv"];
   $("download-segments").href = data.downloads["segments.csv"];
   $("download-summary").href = data.downloads["summary.json"];
+  for (const [file, id] of Object.entries(EXPORT_LINKS)) $(id).href = data.downloads[file];
+  $("plan-title").textContent = PLAN_TITLES[data.plan_by] || "Power plan";
+  $("export-ftp").textContent = `(ZWO and MRC in percent of FTP ${data.export.ftp_w.toFixed(0)} W)`;
+  $("export-notes").textContent = data.export.notes.join(" ");
+  $("export-notes").hidden = data.export.notes.length === 0;
   $("results").hidden = false;
   renderTable(data.plan_columns, data.plan);
   renderPlot(data);
@@ -179,6 +190,9 @@ async function submit(event) {
   for (const name of RIDER_FIELDS) body.append(name, $(name).value);
   body.append("model_preset", $("model_preset").value);
   for (const name of MODEL_FIELDS) body.append(name, $(name).value);
+  body.append("plan", $("plan_by").value);
+  // an empty export field means "the default" (FTP: the rider's critical power), so it is not sent
+  for (const name of EXPORT_FIELDS) if ($(name).value !== "") body.append(name, $(name).value);
   if (source() === "upload") body.append("course_file", $("course-file").files[0]);
   else body.append("track", $("track").value);
 
