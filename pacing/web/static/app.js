@@ -9,7 +9,8 @@ const FORM_FIELDS = JSON.parse($("form-fields").textContent);
 const RIDER_FIELDS = FORM_FIELDS.rider;
 const MODEL_FIELDS = FORM_FIELDS.model;
 const EXPORT_FIELDS = FORM_FIELDS.export;
-const PLAN_TITLES = { km: "Power plan, kilometre by kilometre", climb: "Power plan, climb by climb (and descents, flats)" };
+const PLAN_TITLES = { km: "Power plan, kilometre by kilometre",
+                      climb: "Power plan, climb by climb (and descents, flats)" };
 // The head-unit and trainer files and the links that offer them.
 const EXPORT_LINKS = { "workout.fit": "download-workout-fit", "course.fit": "download-course-fit",
                        "workout.zwo": "download-workout-zwo", "workout.erg": "download-workout-erg",
