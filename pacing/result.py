@@ -27,6 +27,10 @@ STATUS = {
     "nlp": {0: "IPOPT converged and simulate re-checked the plan",
             1: "IPOPT did not converge (its status is extras['ipopt_status'])",
             2: "IPOPT converged, but the re-check by simulate failed"},
+    "exact": {0: "certified optimum: duality gap below 1e-9 and the plan re-checked by simulate",
+              1: "the dual dynamic programme did not converge (Newton iteration limit, extras['arcs'])",
+              2: "the plan failed the re-check by simulate",
+              3: "the duality gap (extras['duality_gap']) is above 1e-9: not certified"},
 }
 
 #: Keys `Result.summary` computes itself; extras cannot overwrite them.

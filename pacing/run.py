@@ -32,7 +32,7 @@ import pandas as pd
 from .model import Model
 from .result import Result
 from .simulate import simulate
-from .solvers import METHODS, method_module, method_options
+from .solvers import method_module, method_options, methods_for
 
 
 def solve(course, rider, method: str = "nlp", *, model: Model | None = None, options=None, **values) -> Result:
@@ -42,7 +42,8 @@ def solve(course, rider, method: str = "nlp", *, model: Model | None = None, opt
     ----------
     course : Course
     rider : Rider
-    method : {"constant", "heuristic", "nlp"}
+    method : {"constant", "heuristic", "nlp", "exact"}
+        ``"exact"``: the report's model only (`pacing.solvers.exact`).
     model : Model, optional
         The physics (default: the report's model).
     options : options instance or mapping, optional
@@ -84,14 +85,16 @@ COMPARE_COLUMNS = ["method", "success", "status", "total_time_s", "time_hms", "g
                    "avg_power_w", "final_exertion", "max_exertion", "iterations", "wall_time_s"]
 
 
-def compare(course, rider, *, model: Model | None = None, methods=METHODS, options: dict | None = None,
+def compare(course, rider, *, model: Model | None = None, methods=None, options: dict | None = None,
             results: dict | None = None) -> pd.DataFrame:
     """The methods side by side, with the gain over constant critical power.
 
     Parameters
     ----------
     methods : sequence of str
-        Methods to run, in order (default all).
+        Methods to run, in order (default: every method that covers the
+        model, `pacing.solvers.methods_for`: the exact solver on the
+        report's model only).
     options : dict, optional
         Options per method name (instances or mappings).
     results : dict, optional
@@ -105,6 +108,7 @@ def compare(course, rider, *, model: Model | None = None, methods=METHODS, optio
         success matters (all but the heuristic under a model that is not
         the report's) succeeded.
     """
+    methods = methods_for(model) if methods is None else tuple(methods)
     options = dict(options or {})
     unknown = sorted(set(options) - set(methods))
     if unknown:

@@ -186,6 +186,10 @@ def print_summary(summary: dict, as_json: bool) -> None:
         f"avg power   {summary['avg_power_w']:.1f} W (time-weighted)",
         f"exertion    final {summary['final_exertion']:.4f}, max {summary['max_exertion']:.4f}",
     ]
+    if "duality_gap" in summary:  # the exact solver's certificate
+        lines.append(f"certificate duality gap {summary['duality_gap']:.1e} (relative), KKT residual "
+                     f"{summary['kkt_residual']:.1e}, {summary['arcs']} arcs; certified global: "
+                     f"{'yes' if summary['certified_global'] else 'no'}")
     c = summary.get("course_cleaning")
     if c:  # a GPS (or cleaned CSV) course: what pacing.cleaning did, in one line
         lo, hi = c["grade_range_after"]

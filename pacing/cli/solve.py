@@ -4,12 +4,15 @@ from __future__ import annotations
 import argparse
 
 from ..errors import InputError, SolveError
-from ..solvers import METHODS, OPTIONS
+from ..solvers import METHODS, OPTIONS, methods_for
 from .args import (add_course_args, add_model_args, add_options, add_output_args, add_rider_arg, load_course,
                    load_model, print_json, print_summary, read_options)
 
 _GROUPS = {"constant": "constant power", "heuristic": "heuristic (the report's section 5)",
-           "nlp": "nlp (CasADi + IPOPT)"}
+           "nlp": "nlp (CasADi + IPOPT)",
+           "exact": "exact (the report's model only; --p-min and --p-max apply as for nlp)"}
+#: Fields of the exact solver set by the NLP's flags of the same name.
+_SHARED_WITH_NLP = ("p_min_w", "p_max_w")
 
 
 def add_method_args(p: argparse.ArgumentParser, methods=METHODS) -> None:
@@ -27,6 +30,9 @@ def method_options(args, method: str):
         values.update(heuristic)
     elif method == "nlp":
         values["heuristic_options"] = OPTIONS["heuristic"](**{"loops": 1, **heuristic})
+    elif method == "exact":
+        nlp = read_options(args, OPTIONS["nlp"], group_name="nlp")
+        values.update({k: nlp[k] for k in _SHARED_WITH_NLP if k in nlp})
     return OPTIONS[method](**values)
 
 
@@ -133,7 +139,8 @@ def cmd_compare(args) -> int:
     rider = resolve_rider(args.rider)
     course = load_course(args)
     model = load_model(args, course)
-    table = compare(course, rider, model=model, options={m: method_options(args, m) for m in METHODS})
+    methods = methods_for(model)
+    table = compare(course, rider, model=model, methods=methods, options={m: method_options(args, m) for m in methods})
     status = 0 if table.attrs["required"] else 1
     if args.json:
         print_json(table.to_dict("records"))

@@ -9,12 +9,22 @@ from __future__ import annotations
 from importlib import import_module
 
 from ..errors import InputError
-from .options import ConstantOptions, HeuristicOptions, NLPOptions
+from .options import ConstantOptions, ExactOptions, HeuristicOptions, NLPOptions
 
 #: The methods, in the order `pacing.compare` runs them.
-METHODS = ("constant", "heuristic", "nlp")
+METHODS = ("constant", "heuristic", "nlp", "exact")
 #: The option type of each method.
-OPTIONS = {"constant": ConstantOptions, "heuristic": HeuristicOptions, "nlp": NLPOptions}
+OPTIONS = {"constant": ConstantOptions, "heuristic": HeuristicOptions, "nlp": NLPOptions, "exact": ExactOptions}
+
+
+#: Methods that cover the report's model only (`pacing.model.Model.is_report`).
+REPORT_ONLY = ("exact",)
+
+
+def methods_for(model=None) -> tuple[str, ...]:
+    """The methods that cover `model` (None: the report's), in the order of `METHODS`."""
+    report = model is None or model.is_report
+    return tuple(m for m in METHODS if report or m not in REPORT_ONLY)
 
 
 def check_method(method) -> str:
@@ -34,5 +44,5 @@ def method_options(method: str, options=None, **values):
     return OPTIONS[check_method(method)].make(options, **values)
 
 
-__all__ = ["METHODS", "OPTIONS", "ConstantOptions", "HeuristicOptions", "NLPOptions", "check_method",
+__all__ = ["METHODS", "OPTIONS", "REPORT_ONLY", "methods_for", "ConstantOptions", "ExactOptions", "HeuristicOptions", "NLPOptions", "check_method",
            "method_module", "method_options"]

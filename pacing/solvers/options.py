@@ -107,3 +107,23 @@ class NLPOptions(Options):
         if not isinstance(out["warm_start"], str):
             out["warm_start"] = f"Result({self.warm_start.method})"
         return out
+
+
+@dataclass(frozen=True)
+class ExactOptions(Options):
+    """The exact dual dynamic programme of the report's model (`pacing.solvers.exact`)."""
+
+    label = "exact option"
+
+    tol: float = option(1e-13, "largest error of the exertion at the end of an arc", unit="-", low=1e-15,
+                        high=1e-6, flag="--exact-tol")
+    max_iter: int = option(200, "Newton iterations per arc price; a solve that hits it fails", low=5,
+                           high=100_000, flag="--exact-max-iter")
+    p_min_w: float = option(0.0, "lowest power of the plan (below the critical power)", unit="W", low=0,
+                            high=5000, flag="")
+    p_max_w: float | None = option(None, "highest power of the plan (default 0.95 Pm, the report's cap)",
+                                   kind="float", unit="W", low=0, low_open=True, high=5000, flag="")
+
+    def _check(self):
+        if self.p_max_w is not None and not self.p_min_w < self.p_max_w:
+            raise InputError(f"exact options: p_min_w {self.p_min_w:g} W must be below p_max_w {self.p_max_w:g} W")
