@@ -20,7 +20,9 @@ chunks of at most ``chunk_size`` (the manifest's ``[batch]``; default 10)
 neighbouring cases (a sweep in serpentine order, `manifest.snake`).  A
 chunk runs on one worker in order: its cases share the worker's built NLP
 (`pacing.solvers.nlp.get_problem`) and each NLP case warm-starts from the
-plan of the case before it.  The chunks depend on the manifest only, not
+plan of the case before it; exact cases share the worker's `ExactSolver`
+of the course, which re-solves from the previous case's contact set
+(`pacing.batch.worker.exact_solver`).  The chunks depend on the manifest only, not
 on ``--jobs`` or the executor, so every way of running a manifest makes
 the same solves from the same starting points, and a rerun after an
 interrupt warm-starts a case from its neighbour's case file exactly as
@@ -57,7 +59,7 @@ __all__ = ["run_batch", "load_manifest", "expand", "make_chunks", "compare_resul
            "BatchSummary", "Manifest", "Case", "snake", "sweep_values"]
 
 #: Cost of a case by method, to start the longest chunks first.
-_WEIGHT = {"nlp": 3, "heuristic": 2, "constant": 1}
+_WEIGHT = {"nlp": 3, "heuristic": 2, "constant": 1, "exact": 1}
 
 
 @dataclass

@@ -95,7 +95,12 @@ def _run(job, course, reuse, warm_job, warm_out, t0, cpu0) -> dict:
     if method == "heuristic":
         options["progress"] = False
     base = baseline(course, rider, model=model)
-    result = solve(course, rider, method, model=model, options=options)
+    if method == "exact" and reuse:
+        result = exact_solver(course, options, model).resolve(rider)
+        if result.extras.get("warm") and warm_job is not None:
+            warm_from = warm_job["id"]
+    else:
+        result = solve(course, rider, method, model=model, options=options)
     out = {
         "id": job["id"],
         "status": "ok" if result.success else "failed",
@@ -113,11 +118,39 @@ def _run(job, course, reuse, warm_job, warm_out, t0, cpu0) -> dict:
         "worker": _worker_name(),
     }
     extras = result.extras
-    for key in ("build_time_s", "sensitivities", "certified_global", "ipopt_status"):
+    for key in ("build_time_s", "sensitivities", "certified_global", "ipopt_status", "duality_gap", "arcs"):
         if key in extras:
             out[key] = extras[key]
     out["power_w"] = [float(p) for p in result.power_w]
     return out
+
+
+#: The exact solvers of this process, by course and options (`exact_solver`).
+_EXACT: dict = {}
+_EXACT_KEPT = 4
+
+
+def exact_solver(course, options: dict, model):
+    """This process's `ExactSolver` for `course` and `options`: a sweep re-solves warm from its last plan.
+
+    The solver keeps the contact set of its last solve; `ExactSolver.resolve`
+    re-solves from it and falls back to the cold programme where it no
+    longer holds, so the plan is the certified optimum whichever case came
+    before (the times agree to rounding, 1e-12 relative).
+    """
+    import hashlib
+
+    from ..batch.manifest import canonical
+    from ..solvers.exact import ExactSolver
+
+    digest = hashlib.sha256(np.ascontiguousarray(course.distance_m).tobytes()
+                            + np.ascontiguousarray(course.grade).tobytes()).hexdigest()
+    key = (digest, canonical(options), canonical(model.to_dict()))
+    solver = _EXACT.pop(key, None) or ExactSolver(course, options, model=model)
+    _EXACT[key] = solver  # most recent last
+    while len(_EXACT) > _EXACT_KEPT:
+        _EXACT.pop(next(iter(_EXACT)))
+    return solver
 
 
 def _warm_label(job) -> str:

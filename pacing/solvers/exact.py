@@ -160,8 +160,11 @@ class ExactSolver:
         stats = np.zeros(K.NSTATS, dtype=np.int64)
         held = False
         if warm:
-            held = bool(K.warm_arcs(self._S, par, self._V, self._price, self._arc_end, self._arc_level,
-                                    self._n_arcs, opts.tol, opts.max_iter, stats))
+            n_arcs = int(K.warm_arcs(self._S, par, self._V, self._price, self._arc_end, self._arc_level,
+                                     self._n_arcs, opts.tol, opts.max_iter, stats))
+            held = n_arcs > 0
+            if held:
+                self._n_arcs = n_arcs
         converged = True
         if not held:
             if not warm:
@@ -194,12 +197,13 @@ class ExactSolver:
         elif not certified:
             status, message = 3, f"duality gap {gap:.2e} is above {CERTIFIED_GAP:g}: not certified"
         else:
-            status, message = 0, f"certified optimum: duality gap {gap:.1e}, KKT residual {kkt:.1e}"
+            # the numbers are in extras: the message stays the same whatever the rounding (batch tables compare it)
+            status, message = 0, f"certified optimum: duality gap below {CERTIFIED_GAP:g}, re-checked by simulate"
         extras = {
             "duality_gap": float(gap),
             "dual_bound_s": float(dual_s),
             "kkt_residual": float(kkt),
-            "arcs": int(stats[K.ARCS]) if not held else int(self._n_arcs),
+            "arcs": int(self._n_arcs),
             "cp_arcs": int(stats[K.CP_ARCS]),
             "certified_global": certified,
             "warm": bool(held),
@@ -207,8 +211,6 @@ class ExactSolver:
             "p_min_w": float(opts.p_min_w),
             "p_max_w": p_max_w,
         }
-        if not held:
-            extras["arcs"] = int(self._n_arcs)
         nit = int(stats[K.SCANS])
         return checked.replace(method="exact", success=certified, status=status, message=message, nit=nit,
                                model=self.model, wall_time_s=time.perf_counter() - t0, extras=extras,

@@ -454,16 +454,53 @@ def primal(S, par, V, price, speed, stats):
 
 
 @jit
-def warm_arcs(S, par, V, price, arc_end, arc_level, n_arcs, tol, max_iter, stats):
-    """Re-solve each arc's price on its own segments, keeping the contact set; True if it is still optimal.
+def arc_price(start, end, l_start, l_end, y0, ymax, tol, max_iter, S, par, V, stats):
+    """The price of the arc of segments start..end-1 (0-based) from level l_start to l_end, or -1 if none.
 
-    arc_end / arc_level (last arc first, as `dual_dp` leaves them) fix the
-    arcs.  Each arc's price solves L_start + sum x_i(y) = L_end on the
-    arc's segments (a one-segment arc at CP: the closed form).  The result
-    is kept only if the KKT conditions hold: exertion inside [0, 1] along
-    every arc, prices >= 0, and at each contact the price steps the right
-    way (down after E = 1, up after E = 0).  Otherwise False: the caller
-    solves cold.
+    A one-segment arc between equal levels is at its CP price (closed
+    form); otherwise l_start + sum x_i(y) = l_end by safeguarded Newton on
+    [0, ymax] from y0.
+    """
+    if end - start == 1 and l_start == l_end:
+        y = S[start, YCP]
+        return y if math.isfinite(y) else -1.0
+    lo, hi = 0.0, ymax
+    y = min(max(y0, 0.0), ymax)
+    for it in range(max_iter):
+        e, de = l_start, 0.0
+        for i in range(start, end):
+            x, dx = seg_exertion(S, i, y, par, V, stats)
+            e += x
+            de += dx
+        f = e - l_end
+        if abs(f) <= tol:
+            return y
+        if f > 0.0:
+            lo = y
+        else:
+            hi = y
+        if hi - lo <= 4e-16 * hi:
+            return y if abs(f) <= 1e3 * tol else -1.0
+        yn = y - f / de if de < 0.0 else -1.0
+        if not (lo < yn < hi):
+            yn = 0.5 * (lo + hi)
+        y = yn
+    return -1.0
+
+
+@jit
+def warm_arcs(S, par, V, price, arc_end, arc_level, n_arcs, tol, max_iter, stats):
+    """Re-solve from the last solve's contact set; the new number of arcs, or 0 if the cold programme must run.
+
+    arc_end / arc_level (last arc first, as `dual_dp` leaves them) give the
+    arcs.  Going forwards, each arc's price is re-solved on its own
+    segments (`arc_price`), and where the junction with the arc before
+    fails (after E = 1 the price must not rise, after E = 0 not fall) the
+    two arcs are pooled into one and re-solved, as often as needed: pool
+    adjacent violators, so a repair grows a window only where the junction
+    conditions fail.  The result is kept only if every junction holds and
+    the exertion stays inside [0, 1] within every arc: then prices and plan
+    satisfy the KKT conditions, so they are optimal (docs/model.md).
     """
     n = S.shape[0]
     ymax = 0.0
@@ -471,69 +508,64 @@ def warm_arcs(S, par, V, price, arc_end, arc_level, n_arcs, tol, max_iter, stats
         if S[i, YSLOW] > ymax:
             ymax = S[i, YSLOW]
     ymax *= 1.0 + 1e-12
-    yafter = 0.0  # the price of the arc after the current one (0 after the finish)
-    for k in range(n_arcs):
+    st_start = np.empty(n_arcs, dtype=np.int64)
+    st_end = np.empty(n_arcs, dtype=np.int64)
+    st_l0 = np.empty(n_arcs)
+    st_l1 = np.empty(n_arcs)
+    st_y = np.empty(n_arcs)
+    top = 0
+    for k in range(n_arcs - 1, -1, -1):  # forwards: the first arc is listed last
         end = arc_end[k]
         start = arc_end[k + 1] if k + 1 < n_arcs else 0
-        l_end = arc_level[k]
         l_start = arc_level[k + 1] if k + 1 < n_arcs else 0.0
-        y0 = price[end - 1]
-        if end - start == 1 and l_start == l_end and l_end >= 0.0:
-            y = S[end - 1, YCP]
-            if not math.isfinite(y):
-                stats[FAILS] = 1
-                return False
-        elif l_end < 0.0:
-            y = 0.0  # the free end: price 0 if the rider is not exhausted at full power
+        l_end = arc_level[k]
+        if l_end < 0.0:  # the free end: price 0 (full power), valid if E stays below 1
+            y = 0.0
         else:
-            # safeguarded Newton on the arc alone
-            lo, hi = 0.0, ymax
-            y = y0
-            conv = False
-            for it in range(max_iter):
-                e, de = l_start, 0.0
-                for i in range(start, end):
-                    x, dx = seg_exertion(S, i, y, par, V, stats)
-                    e += x
-                    de += dx
-                f = e - l_end
-                if abs(f) <= tol:
-                    conv = True
-                    break
-                if f > 0.0:
-                    lo = y
-                else:
-                    hi = y
-                if hi - lo <= 4e-16 * hi:
-                    conv = True
-                    break
-                yn = y - f / de if de < 0.0 else -1.0
-                if not (lo < yn < hi):
-                    yn = 0.5 * (lo + hi)
-                y = yn
-            if not conv or y <= 0.0:
+            y = arc_price(start, end, l_start, l_end, price[end - 1], ymax, tol, max_iter, S, par, V, stats)
+            if y < 0.0:
+                stats[FAILS] = 1
+                return 0
+        while top > 0:
+            yb = st_y[top - 1]
+            lc = l_start  # the level at the junction
+            if (lc == 1.0 and y <= yb * (1.0 + 1e-12)) or (lc == 0.0 and y >= yb * (1.0 - 1e-12)):
+                break
+            # pool with the arc before
+            top -= 1
+            start = st_start[top]
+            l_start = st_l0[top]
+            if l_end < 0.0:
                 stats[FAILS] = 2
-                return False
-        # the contact after this arc (at node end): the price steps the right way
-        if k > 0:
-            if l_end == 1.0 and yafter > y * (1.0 + 1e-12):
+                return 0
+            y = arc_price(start, end, l_start, l_end, y, ymax, tol, max_iter, S, par, V, stats)
+            if y < 0.0:
                 stats[FAILS] = 3
-                return False
-            if l_end == 0.0 and yafter < y * (1.0 - 1e-12):
-                stats[FAILS] = 4
-                return False
-        for i in range(start, end):
-            price[i] = y
-        yafter = y
+                return 0
+        st_start[top] = start
+        st_end[top] = end
+        st_l0[top] = l_start
+        st_l1[top] = l_end
+        st_y[top] = y
+        top += 1
     # exertion inside [0, 1] at the nodes inside every arc (its ends are at their levels by construction)
-    for k in range(n_arcs):
-        end = arc_end[k]
-        start = arc_end[k + 1] if k + 1 < n_arcs else 0
-        e = arc_level[k + 1] if k + 1 < n_arcs else 0.0
-        for i in range(start, end - 1):
-            x, dx = seg_exertion(S, i, price[i], par, V, stats)
+    for k in range(top):
+        e = st_l0[k]
+        for i in range(st_start[k], st_end[k] - 1):
+            x, dx = seg_exertion(S, i, st_y[k], par, V, stats)
             e += x
             if e > 1.0 + tol or e < -tol:
                 stats[FAILS] = 5
-                return False
-    return True
+                return 0
+        if st_l1[k] < 0.0:
+            x, dx = seg_exertion(S, st_end[k] - 1, 0.0, par, V, stats)
+            if e + x > 1.0 + tol:
+                stats[FAILS] = 6
+                return 0
+    for k in range(top):
+        for i in range(st_start[k], st_end[k]):
+            price[i] = st_y[k]
+        arc_end[top - 1 - k] = st_end[k]
+        arc_level[top - 1 - k] = st_l1[k]
+    stats[ARCS] = top
+    return top
