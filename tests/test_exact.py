@@ -280,9 +280,10 @@ def test_resolve_without_a_solve_is_a_cold_solve():
 # ---- what it does not cover: refused, naming the field -------------------------------
 
 NOT_COVERED = [("inertia", True), ("efficiency", 0.976), ("fatigue", "wbal"), ("air_density", "altitude"),
-               ("wind_speed_ms", 4.0), ("grip", 0.6), ("max_speed_ms", 20.0), ("start_speed_ms", 5.0),
-               ("wheel_inertia_kg", 1.0), ("temperature_c", 25.0), ("pressure_pa", 95000.0),
-               ("curvature_window_m", 30.0), ("wind_from_deg", 90.0)]
+               ("wind_speed_ms", 4.0), ("grip", 0.6), ("max_speed_ms", 20.0)]
+#: fields that change nothing without their switch (inertia, wind, air density by altitude)
+INERT = [("start_speed_ms", 5.0), ("wheel_inertia_kg", 1.0), ("temperature_c", 25.0), ("pressure_pa", 95000.0),
+         ("curvature_window_m", 30.0), ("wind_from_deg", 90.0), ("name", "mine")]
 
 
 @pytest.mark.parametrize("field, value", NOT_COVERED)
@@ -292,9 +293,14 @@ def test_models_it_does_not_cover_are_refused_naming_the_field(field, value):
         solve(course, rider, "exact", model=Model(**{field: value}))
 
 
-def test_a_renamed_report_model_is_covered():
+@pytest.mark.parametrize("field, value", INERT)
+def test_fields_that_leave_the_report_physics_are_covered(field, value):
     course, rider = read_course(PROXY), get_preset("ecmi2009")
-    assert solve(course, rider, "exact", model=Model(name="mine")).success
+    model = Model(**{field: value})
+    assert model.is_report
+    result = solve(course, rider, "exact", model=model)
+    assert result.success and result.total_time_s == pytest.approx(exact.solve(course, rider).total_time_s,
+                                                                     rel=1e-14)
 
 
 @pytest.mark.parametrize("argv, fragment", [
@@ -368,3 +374,52 @@ def test_no_jit_cache_writes_nothing(tmp_path):
     # (matplotlib keeps its own font cache in the user's cache: not ours to test)
     assert not (tmp_path / "xdg" / "pacing").exists() and not _numba_files(tmp_path)
     assert not _numba_files(ROOT / "pacing")
+
+
+# ---- pacing batch: a sweep re-solves warm ---------------------------------------------
+
+def _exact_manifest(folder, model=""):
+    path = folder / "exact.toml"
+    path.write_text(f"""
+[batch]
+name = "exact-sweep"
+chunk_size = 6
+
+[[product]]
+courses = ["{PROXY}"]
+riders = ["ecmi2009"]
+methods = ["exact"]
+[product.sweep]
+cp_w = {{start = 425, stop = 436, step = 1}}
+{model}""")
+    return path
+
+
+def test_batch_sweep_of_exact_cases_matches_single_solves(tmp_path, capsys):
+    import csv
+
+    from pacing.batch import run_batch
+
+    summary = run_batch(_exact_manifest(tmp_path), tmp_path / "out", jobs=1, quiet=True)
+    assert summary.ok == 12 and summary.errors == 0
+    with open(tmp_path / "out" / "results.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    course, rider = read_course(PROXY), get_preset("ecmi2009")
+    warm = 0
+    for r in table:
+        expected = exact.solve(course, rider.replace(cp_w=float(r["cp_w"]))).total_time_s
+        assert float(r["total_time_s"]) == pytest.approx(expected, rel=1e-12)
+        record = json.loads((tmp_path / "out" / "cases" / f"{r['id']}.json").read_text())
+        assert record["certified_global"] and record["duality_gap"] <= GAP
+        warm += bool(r["warm_start"])
+    assert warm >= 2  # cases that re-solved from their neighbour's contact set name it
+
+
+def test_batch_exact_with_another_model_is_an_error_row_naming_the_field(tmp_path):
+    from pacing.batch import run_batch
+
+    manifest = _exact_manifest(tmp_path, model='[product.model]\npreset = "report"\nefficiency = 0.976\n')
+    summary = run_batch(manifest, tmp_path / "out", jobs=1, quiet=True)
+    assert summary.errors == 12
+    record = json.loads(next((tmp_path / "out" / "cases").glob("*.json")).read_text())
+    assert "model field efficiency" in record["message"]

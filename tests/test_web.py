@@ -305,3 +305,27 @@ def test_serve_on_a_taken_port_is_one_line_exit_2(capsys):
         assert main(["serve", *argv]) == 2
         err = capsys.readouterr().err
         assert err.startswith("pacing: error: cannot listen on") and err.count("\n") == 1, err
+
+
+# ---- the exact solver is the page's default for the report's model (issue 15) -----------
+
+def test_page_checks_the_exact_method_by_default(client):
+    html = client.get("/").text
+    assert re.search(r'name="method" value="exact"\s+checked', html)
+    assert not re.search(r'name="method" value="nlp"\s+checked', html)
+
+
+def test_default_method_is_exact_for_the_report_model_and_nlp_otherwise(client, capsys):
+    r = client.post("/api/solve", data={"track": "ecmi2009-proxy.csv", "preset": "ecmi2009"})
+    assert r.status_code == 200, r.text
+    assert r.json()["summary"]["method"] == "exact" and r.json()["summary"]["certified_global"] is True
+    ref = cli_json(capsys, "solve", str(PROXY), "--method", "exact")
+    assert r.json()["summary"]["total_time_s"] == ref["total_time_s"]
+    r = client.post("/api/solve", data={"track": "ecmi2009-proxy.csv", "preset": "ecmi2009", "fatigue": "wbal"})
+    assert r.status_code == 200, r.text
+    assert r.json()["summary"]["method"] == "nlp"
+
+
+def test_exact_under_another_model_is_422_naming_the_field(client):
+    r = client.post("/api/solve", data={"track": "ecmi2009-proxy.csv", "method": "exact", "inertia": "true"})
+    assert_clean_error(r, 422, "model field inertia", "nlp")

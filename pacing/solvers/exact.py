@@ -61,18 +61,23 @@ DEFAULT_PMAX_FRACTION = 0.95
 SPEED_FLOOR_MS = 0.1
 
 
+#: The model fields that change the report's physics, in the order a refusal names them
+#: (the others, such as the wheel inertia without `inertia`, change nothing on their own).
+MODEL_SWITCHES = ("inertia", "efficiency", "fatigue", "air_density", "wind_speed_ms", "grip", "max_speed_ms")
+
+
 def check_covered(model) -> Model:
-    """The report's model, or an `InputError` naming the first field the exact solver does not cover."""
+    """The report's model (`Model.is_report`), or an `InputError` naming the field the method does not cover."""
     if model is None:
         return Model()
     if not isinstance(model, Model):
         raise InputError(f"method exact: model must be a pacing.Model, got {type(model).__name__}")
-    report = Model()
-    for key, value in model.to_dict().items():
-        if key != "name" and value != report.to_dict()[key]:
-            raise InputError(f"method exact covers the report's model only; model field {key} = {value!r} is not "
-                             f"covered (the report's: {report.to_dict()[key]!r}); use --method nlp")
-    return model
+    if model.is_report:
+        return model
+    report, given = Model().to_dict(), model.to_dict()
+    key = next(k for k in MODEL_SWITCHES if given[k] != report[k])
+    raise InputError(f"method exact covers the report's model only; model field {key} = {given[key]!r} is not "
+                     f"covered (the report's: {report[key]!r}); use --method nlp")
 
 
 class ExactSolver:

@@ -70,7 +70,11 @@ COURSE_SUFFIXES = (".csv", ".gpx", ".tcx", ".fit")
 #: Solves whose files stay downloadable.
 RESULTS_KEPT = 64
 METHOD_LABELS = {"constant": "Constant critical power", "heuristic": "Heuristic (the report's greedy search)",
-                 "nlp": "NLP (optimal, CasADi + IPOPT)"}
+                 "nlp": "NLP (optimal, CasADi + IPOPT)",
+                 "exact": "Exact (optimal with a certificate; the report's model only)"}
+#: The page's method: the exact solver for the report's model (milliseconds, certified), else the NLP.
+DEFAULT_METHOD = "exact"
+FALLBACK_METHOD = "nlp"
 
 
 @dataclass(frozen=True)
@@ -127,7 +131,7 @@ def _form_type(f: FormField):
 SolveForm = create_model(
     "SolveForm",
     __config__=ConfigDict(extra="forbid"),
-    method=(Literal[METHODS], "nlp"),
+    method=(Literal[METHODS] | None, None),  # None: DEFAULT_METHOD for the report's model, else FALLBACK_METHOD
     track=(str | None, Field(None, max_length=200)),
     preset=(str, Field("ecmi2009", max_length=200)),
     model_preset=(Literal[tuple(MODEL_PRESETS)], "report"),
@@ -296,7 +300,8 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             "model_presets": {k: make_model(k).to_dict() for k in MODEL_PRESETS},
             "tracks": list(tracks),
             "default_track": "ecmi2009-proxy.csv" if "ecmi2009-proxy.csv" in tracks else next(iter(tracks), None),
-            "methods": METHOD_LABELS,
+            "methods": {m: METHOD_LABELS.get(m, m) for m in METHODS},
+            "default_method": DEFAULT_METHOD,
             "limit_mb": limit_mb,
             "limit_bytes": max_upload_bytes,
             "accept": ",".join(COURSE_SUFFIXES + (".gz",)),
@@ -336,8 +341,12 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             if owned:
                 path.unlink(missing_ok=True)
 
-        job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "model": _model(form),
-               "method": form.method}
+        model = _model(form)
+        method = form.method or (DEFAULT_METHOD if make_model(model["preset"], **{k: v for k, v in model.items()
+                                                                                   if k != "preset"}).is_report
+                                 else FALLBACK_METHOD)
+        job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "model": model,
+               "method": method}
         try:
             future = state["pool"].submit(job, cleanup=cleanup)
         except PoolFull as exc:

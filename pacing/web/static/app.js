@@ -8,7 +8,22 @@ const modelPresets = JSON.parse($("model-presets").textContent);
 const FORM_FIELDS = JSON.parse($("form-fields").textContent);
 const RIDER_FIELDS = FORM_FIELDS.rider;
 const MODEL_FIELDS = FORM_FIELDS.model;
-const METHOD_NAMES = { constant: "constant critical power", heuristic: "heuristic", nlp: "NLP (optimal)" };
+const METHOD_NAMES = { constant: "constant critical power", heuristic: "heuristic", nlp: "NLP (optimal)",
+                       exact: "exact (optimal, certified)" };
+
+// The exact solver covers the report's model only: under any other model the NLP is chosen instead.
+function reportModel() {
+  return $("model_preset").value === "report" && $("inertia").value === "false" && $("fatigue").value === "cp3"
+    && Number($("wind_speed_ms").value) === 0;
+}
+
+function syncMethod() {
+  const exact = document.querySelector('input[name="method"][value="exact"]');
+  if (!exact) return;
+  const covered = reportModel();
+  exact.disabled = !covered;
+  if (!covered && exact.checked) document.querySelector('input[name="method"][value="nlp"]').checked = true;
+}
 
 function fillPreset() {
   const rider = presets[$("preset").value];
@@ -212,7 +227,8 @@ async function submit(event) {
 }
 
 $("preset").addEventListener("change", fillPreset);
-$("model_preset").addEventListener("change", fillModel);
+$("model_preset").addEventListener("change", () => { fillModel(); syncMethod(); });
+for (const name of MODEL_FIELDS) $(name).addEventListener("change", syncMethod);
 for (const name of RIDER_FIELDS) $(name).addEventListener("input", checkRider);
 $("course-file").addEventListener("change", () => {
   if ($("course-file").files.length) $("source-upload").checked = true;
@@ -222,5 +238,6 @@ for (const r of document.querySelectorAll('input[name="source"]')) r.addEventLis
 $("solve-form").addEventListener("submit", submit);
 fillPreset();
 fillModel();
+syncMethod();
 checkCourse();
 document.body.dataset.ready = "1";
