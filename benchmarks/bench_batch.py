@@ -13,7 +13,11 @@ process into an empty folder, timed from start to exit, so the figures
 include starting the workers (or the LocalCluster) and writing the 200
 case files and results.csv.  The script also checks that every run solved
 all 200 cases and that the runs agree with each other (times to 1e-6
-relative).  It writes its section of ``docs/benchmarks.md``.
+relative).  Then four runs of ``benchmarks/batch-200-exact.toml``, the same
+cases with the exact solver in place of the NLP (issue 15): ``--jobs 1``
+and ``--jobs 2``, with reuse (one `ExactSolver` per worker, each exact case
+re-solved from its neighbour's contact set) and without.  It writes its
+section of ``docs/benchmarks.md``.
 """
 from __future__ import annotations
 
@@ -31,6 +35,8 @@ from pathlib import Path
 from _report import ROOT, write_section
 
 MANIFEST = ROOT / "benchmarks" / "batch-200.toml"
+#: The same 200 cases with the exact solver in place of the NLP (issue 15).
+EXACT_MANIFEST = ROOT / "benchmarks" / "batch-200-exact.toml"
 CONFIGS = [
     ("--jobs 1", ["--jobs", "1"]),
     ("--jobs 2", ["--jobs", "2"]),
@@ -38,10 +44,10 @@ CONFIGS = [
 ]
 
 
-def run(args: list[str], out: Path) -> float:
+def run(args: list[str], out: Path, manifest: Path = MANIFEST) -> float:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "pacing", "batch", str(MANIFEST), "--out", str(out), "--quiet",
+    done = subprocess.run([sys.executable, "-m", "pacing", "batch", str(manifest), "--out", str(out), "--quiet",
                            *args], env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if done.returncode != 0:
@@ -49,10 +55,10 @@ def run(args: list[str], out: Path) -> float:
     return wall
 
 
-def table_stats(out: Path) -> dict:
+def table_stats(out: Path, method: str = "nlp") -> dict:
     with open(out / "results.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    nlp = [r for r in rows if r["method"] == "nlp"]
+    nlp = [r for r in rows if r["method"] == method]
     cpu = [json.loads((out / "cases" / f"{r['id']}.json").read_text())["cpu_time_s"] for r in nlp]
     return {"rows": len(rows), "ok": sum(r["status"] == "ok" for r in rows),
             "nlp_wall": statistics.mean(float(r["wall_time_s"]) for r in nlp),
@@ -91,6 +97,22 @@ def main() -> int:
                 print(f"{label:<24} reuse={reuse!s:<5} {best:6.1f} s  {200 / best:5.2f} cases/s  "
                       f"NLP {stats['nlp_wall'] * 1000:5.0f} ms/case (CPU {stats['nlp_cpu'] * 1000:4.0f} ms), "
                       f"{stats['nlp_iter']:.1f} iterations", flush=True)
+        # the exact solver's manifest: the same cases, each exact case warm from its sweep neighbour's contact set
+        exact_results = []
+        for reuse in (True, False):
+            for label, args in CONFIGS[:2]:
+                walls = []
+                for i in range(opts.repeat):
+                    out = Path(tmp) / f"exact-{len(exact_results)}-{i}"
+                    walls.append(run(args + ([] if reuse else ["--no-reuse"]), out, EXACT_MANIFEST))
+                stats = table_stats(out, "exact")
+                if stats["ok"] != 200:
+                    raise SystemExit(f"exact {label}: {stats['ok']} of 200 cases ok")
+                with open(out / "results.csv", newline="") as fh:
+                    warm = sum(1 for r in csv.DictReader(fh) if r["method"] == "exact" and r["warm_start"])
+                exact_results.append((label, reuse, min(walls), stats, warm))
+                print(f"exact {label:<18} reuse={reuse!s:<5} {min(walls):6.1f} s  {200 / min(walls):5.2f} cases/s  "
+                      f"exact {stats['nlp_wall'] * 1000:5.1f} ms/case, {warm} warm", flush=True)
     load_after = os.getloadavg()
 
     by = {(label, reuse): (wall, stats) for label, reuse, wall, stats in results}
@@ -131,6 +153,24 @@ def main() -> int:
         f"Load average (1 min) before / after: {load_before[0]:.1f} / {load_after[0]:.1f} "
         f"on {os.cpu_count()} cores: other work on the machine slows every run alike and adds noise.",
     ]
+    best_nlp = by[("--jobs 2", True)][0]
+    lines += [
+        "",
+        "**The exact solver** (`benchmarks/batch-200-exact.toml`: the same 200 cases with `exact` in place of",
+        "`nlp`; with reuse each worker keeps one `ExactSolver` of the course and each exact case re-solves from",
+        "its neighbour's contact set, falling back to the cold programme where it no longer holds):",
+        "",
+        "| executor | reuse | wall | cases/s | exact case: wall | exact case: CPU | re-solved warm |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for label, reuse, wall, stats, warm in exact_results:
+        lines.append(f"| `{label}` | {'yes' if reuse else 'no'} | {wall:.1f} s | **{200 / wall:.2f}** | "
+                     f"{stats['nlp_wall'] * 1000:.1f} ms | {stats['nlp_cpu'] * 1000:.1f} ms | {warm} of 100 |")
+    ex = {(label, reuse): wall for label, reuse, wall, _, _ in exact_results}
+    lines += ["", f"Best with the exact solver: {200 / min(ex.values()):.1f} cases/s, against "
+                  f"{200 / best_nlp:.1f} cases/s with the NLP (`--jobs 2`, reuse) in the same run.  An exact case takes "
+                  "milliseconds, so starting the worker processes (Python, numba, loading the cached kernels) and "
+                  "writing the case files are most of the wall time."]
     write_section("batch", "Batch runs: cases per second", "python benchmarks/bench_batch.py", "\n".join(lines))
     return 0
 

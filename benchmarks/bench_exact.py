@@ -99,6 +99,31 @@ def measure(course, rider, reps, nlp_reps):
     return row
 
 
+def part_nlp_start(rider):
+    """IPOPT from the best constant power against IPOPT from the exact plan (`NLPOptions.warm_start`)."""
+    from pacing import Model
+
+    from pacing.rider import resolve_rider
+
+    cases = [(read_course(ROOT / "tracks" / "ecmi2009-proxy.csv"), rider),
+             (read_course(ROOT / "tracks" / "slovenia-hilly-27km-power-hr.tcx.gz"),
+              resolve_rider(str(ROOT / "tracks" / "riders" / "amateur-75kg-cp250.toml")))]
+    rows = []
+    for course, who in cases:
+        for label, model in (("report", Model()), ("report + W'bal", Model(fatigue="wbal")),
+                             ("realistic", Model.realistic())):
+            nlp.solve(course, who, model=model, sensitivities=False)  # the problem built and cached
+            out = {}
+            for start in ("constant", "exact"):
+                wall, _, q = best_of(lambda: nlp.solve(course, who, model=model, sensitivities=False,
+                                                       warm_start=start), 3)
+                out[start] = (wall, q.nit, q.total_time_s, q.success)
+            rows.append((course.name, who.name, label, out))
+            print(f"NLP start {course.name} {label}: " + ", ".join(f"{k} {v[1]} it {v[0]:.3f} s"
+                                                                     for k, v in out.items()), flush=True)
+    return rows
+
+
 def yes(ok):
     return "**met**" if ok else "**not met**"
 
@@ -126,6 +151,7 @@ def main(argv=None) -> int:
             line += (f"; NLP solve {row['nlp']:.3f} s (build {row['nlp_build']:.3f} s): "
                      f"{row['nlp'] / row['cold']:.0f}x, T differs {(row['T'] - row['nlp_T']) / row['nlp_T']:+.1e}")
         print(line, flush=True)
+    starts = part_nlp_start(rider)
     load1 = os.getloadavg()[0]
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
@@ -168,6 +194,12 @@ def main(argv=None) -> int:
                     f"{min((r['T'] - r['nlp_T']) / r['nlp_T'] for r in rows if 'nlp' in r):+.1e} .. "
                     f"{max((r['T'] - r['nlp_T']) / r['nlp_T'] for r in rows if 'nlp' in r):+.1e}", certified and agree))
     tlines = ["| target | measured | |", "|---|---|---|"] + [f"| {a} | {b} | {yes(c)} |" for a, b, c in targets]
+    slines = ["| course | rider | model | from constant: iterations, wall | from exact: iterations, wall | T (exact start) "
+              "- T (constant start) |", "|---|---|---|---:|---:|---:|"]
+    for course_name, who, model_name, out in starts:
+        c, e = out["constant"], out["exact"]
+        slines.append(f"| {course_name} | {who} | {model_name} | {c[1]}, {c[0]:.3f} s | {e[1]}, {e[0]:.3f} s | "
+                      f"{e[2] - c[2]:+.1e} s |")
     body = f"""
 Rider `ecmi2009`, the report's model, power bounds 0 .. 0.95 Pm.  *Cold*: a built `ExactSolver`
 solves from nothing (`solve`: the dual dynamic programme, the plan, its re-check by `simulate`
@@ -188,6 +220,15 @@ end (2 cores shared with other jobs).
 ### Solve time against segment count
 
 {chr(10).join(lines)}
+
+### The exact plan as IPOPT's start
+
+`nlp.solve(..., warm_start="exact")` (`--warm-start exact`) starts IPOPT from the exact plan of
+the report's model (re-simulated under the model asked for) instead of the best constant power;
+the wall time includes the exact solve.  Best of 3.  The default stays the constant start, so that
+the NLP remains an independent check of the exact solver.
+
+{chr(10).join(slines)}
 
 The NLP's time is IPOPT's interior point at `tol` 1e-8, which ends a little inside E < 1 (about
 n mu): the exact plan is that much faster (the tests tighten IPOPT to `compl_inf_tol` 1e-12 and

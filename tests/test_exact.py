@@ -423,3 +423,14 @@ def test_batch_exact_with_another_model_is_an_error_row_naming_the_field(tmp_pat
     assert summary.errors == 12
     record = json.loads(next((tmp_path / "out" / "cases").glob("*.json")).read_text())
     assert "model field efficiency" in record["message"]
+
+
+def test_the_nlp_can_start_from_the_exact_plan():
+    course, rider = read_course(PROXY), get_preset("ecmi2009")
+    start = exact.solve(course, rider)
+    for model in (Model(), Model(fatigue="wbal")):
+        from_exact = nlp.solve(course, rider, model=model, warm_start="exact", sensitivities=False)
+        from_constant = nlp.solve(course, rider, model=model, sensitivities=False)
+        assert from_exact.success and from_exact.extras["warm_start"] == "exact"
+        assert from_exact.total_time_s == pytest.approx(from_constant.total_time_s, rel=1e-6)
+    assert from_exact.total_time_s > start.total_time_s  # W'bal recovers more slowly than the report's model

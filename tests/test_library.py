@@ -235,7 +235,7 @@ def test_status_is_in_the_methods_table(proxy, rider, method):
     assert r.success and r.status == 0 and 0 in STATUS[method]
     bad = pacing.solve(proxy, rider, method, **{"constant": {"power_w": 600.0},
                                                "heuristic": {"loops": 1, "p_init_w": 1100.0},
-                                               "nlp": {"max_iter": 1}}[method])
+                                               "nlp": {"max_iter": 1}, "exact": {"max_iter": 5}}[method])
     assert not bad.success and bad.status in STATUS[method] and bad.status != 0
 
 

@@ -12,7 +12,7 @@ from ..errors import InputError
 from .options import ConstantOptions, ExactOptions, HeuristicOptions, NLPOptions
 
 #: The methods, in the order `pacing.compare` runs them.
-METHODS = ("constant", "heuristic", "nlp", "exact")
+METHODS = ("constant", "heuristic", "exact", "nlp")
 #: The option type of each method.
 OPTIONS = {"constant": ConstantOptions, "heuristic": HeuristicOptions, "nlp": NLPOptions, "exact": ExactOptions}
 

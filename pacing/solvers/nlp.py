@@ -373,6 +373,12 @@ def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Mod
         warm = heuristic(course, rider, opts.heuristic_options)
         if not model.is_report:
             warm = simulate_start(course, rider, warm.power_w, model, "heuristic")
+    elif opts.warm_start == "exact":  # the certified optimum of the report's model (pacing.solvers.exact)
+        from .exact import solve as exact
+
+        warm = exact(course, rider, p_min_w=opts.p_min_w, p_max_w=opts.p_max_w)
+        if not model.is_report:
+            warm = simulate_start(course, rider, warm.power_w, model, "exact")
     else:
         warm = None
     ipopt = default_ipopt_options(opts.tol)

@@ -66,9 +66,9 @@ class NLPOptions(Options):
 
     label = "nlp option"
 
-    warm_start: object = option("constant", "initial guess: the best constant power, or a run of the "
-                                "heuristic (from Python also a Result)", kind="any",
-                                choices=("constant", "heuristic"), cli_kind="choice")
+    warm_start: object = option("constant", "initial guess: the best constant power, a run of the "
+                                "heuristic, or the exact solver's plan of the report's model (from Python also a "
+                                "Result)", kind="any", choices=("constant", "heuristic", "exact"), cli_kind="choice")
     tol: float = option(1e-8, "IPOPT's convergence tolerance", unit="-", low=1e-12, high=1e-2)
     max_iter: int = option(3000, "IPOPT's iteration limit; a solve that hits it fails", low=0, high=100_000)
     p_min_w: float = option(0.0, "lowest power of the plan", unit="W", low=0, high=5000, flag="--p-min")
@@ -83,8 +83,8 @@ class NLPOptions(Options):
     def _check(self):
         from ..result import Result
 
-        if not (isinstance(self.warm_start, Result) or self.warm_start in ("constant", "heuristic")):
-            raise InputError(f"nlp option warm_start must be 'constant', 'heuristic' or a Result, "
+        if not (isinstance(self.warm_start, Result) or self.warm_start in ("constant", "heuristic", "exact")):
+            raise InputError(f"nlp option warm_start must be 'constant', 'heuristic', 'exact' or a Result, "
                              f"got {self.warm_start!r}")
         for key, value in (self.ipopt_options or {}).items():
             if key in FORBIDDEN_IPOPT_OPTIONS:
