@@ -13,6 +13,8 @@ call; everything they do is available here::
     rider = pacing.get_preset("ecmi2009")
     best = pacing.solve(course, rider, "nlp", model=pacing.Model.realistic(wind_speed_ms=4, wind_from_deg=270))
     print(pacing.compare(course, rider))
+    sweep = pacing.ExactSolver(course)       # the report's model: certified, warm along a sweep
+    plans = [sweep.resolve(rider.replace(cp_w=cp)) for cp in range(400, 451, 5)]
 
 References
 ----------
@@ -29,11 +31,12 @@ from .result import Result
 from .rider import PRESETS, Rider, get_preset, load_rider, resolve_rider
 from .run import baseline, compare, gain, solve
 from .simulate import simulate
+from .solvers.exact import ExactSolver
 
 __version__ = "0.2.0"
 
 __all__ = [
     "Course", "InputError", "PacingError", "SolveError", "read_course", "Model", "make_model", "power_plan",
     "save_figures", "Result", "PRESETS", "Rider", "get_preset", "load_rider", "resolve_rider", "baseline",
-    "compare", "gain", "solve", "simulate", "__version__",
+    "compare", "gain", "solve", "simulate", "ExactSolver", "__version__",
 ]

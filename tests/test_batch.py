@@ -178,7 +178,7 @@ BAD_MANIFESTS = [
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['heuristic']\n"
      "options = {heuristic = {loops = 2.5}}", "loops must be an integer"),
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2009']\nmethods = ['nlp']\n"
-     "options = {nlp = {warm_start = 'random'}}", "warm_start must be 'constant', 'heuristic' or a Result"),
+     "options = {nlp = {warm_start = 'random'}}", "warm_start must be 'constant', 'heuristic', 'exact' or a Result"),
     ("[[product]]\ncourses = ['c.csv']\nriders = ['ecmi2008']\nmethods = ['nlp']", "unknown rider preset 'ecmi2008'"),
     ("[[product]]\ncourses = ['c.csv']\nriders = [{cp = 400}]\nmethods = ['nlp']", "unknown rider field 'cp'"),
     ("[[product]]\ncourses = ['c.csv']\nriders = [{cp_w = '400'}]\nmethods = ['nlp']", "cp_w: must be a finite number"),
