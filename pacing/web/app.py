@@ -87,7 +87,11 @@ MEDIA_TYPES = {".csv": "text/csv; charset=utf-8", ".json": "application/json; ch
                ".erg": "text/plain; charset=utf-8", ".mrc": "text/plain; charset=utf-8"}
 PLAN_LABELS = {"km": "per kilometre", "climb": "per climb, descent and flat"}
 METHOD_LABELS = {"constant": "Constant critical power", "heuristic": "Heuristic (the report's greedy search)",
-                 "nlp": "NLP (optimal, CasADi + IPOPT)"}
+                 "nlp": "NLP (optimal, CasADi + IPOPT)",
+                 "exact": "Exact (optimal with a certificate; the report's model only)"}
+#: The page's method: the exact solver for the report's model (milliseconds, certified), else the NLP.
+DEFAULT_METHOD = "exact"
+FALLBACK_METHOD = "nlp"
 
 
 @dataclass(frozen=True)
@@ -149,7 +153,7 @@ def _form_type(f: FormField):
 SolveForm = create_model(
     "SolveForm",
     __config__=ConfigDict(extra="forbid"),
-    method=(Literal[METHODS], "nlp"),
+    method=(Literal[METHODS] | None, None),  # None: DEFAULT_METHOD for the report's model, else FALLBACK_METHOD
     track=(str | None, Field(None, max_length=200)),
     preset=(str, Field("ecmi2009", max_length=200)),
     model_preset=(Literal[tuple(MODEL_PRESETS)], "report"),
@@ -323,7 +327,8 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             "model_presets": {k: make_model(k).to_dict() for k in MODEL_PRESETS},
             "tracks": list(tracks),
             "default_track": "ecmi2009-proxy.csv" if "ecmi2009-proxy.csv" in tracks else next(iter(tracks), None),
-            "methods": METHOD_LABELS,
+            "methods": {m: METHOD_LABELS.get(m, m) for m in METHODS},
+            "default_method": DEFAULT_METHOD,
             "limit_mb": limit_mb,
             "limit_bytes": max_upload_bytes,
             "accept": ",".join(COURSE_SUFFIXES + (".gz",)),
@@ -363,8 +368,12 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             if owned:
                 path.unlink(missing_ok=True)
 
-        job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "model": _model(form),
-               "method": form.method, "plan": form.plan, "export": _export(form)}
+        model = _model(form)
+        method = form.method or (DEFAULT_METHOD if make_model(model["preset"], **{k: v for k, v in model.items()
+                                                                                   if k != "preset"}).is_report
+                                 else FALLBACK_METHOD)
+        job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "model": model,
+               "method": method, "plan": form.plan, "export": _export(form)}
         try:
             future = state["pool"].submit(job, cleanup=cleanup)
         except PoolFull as exc:
