@@ -290,6 +290,44 @@ def plot_elevation_power(result: Result) -> "Figure":  # noqa: F821
     return fig
 
 
+def plot_gain_kept(curve, chosen=None) -> "Figure":  # noqa: F821
+    """What holding N targets keeps of the optimum's gain, against N (`pacing.targets.gain_kept_curve`).
+
+    Parameters
+    ----------
+    curve : pandas.DataFrame
+        Rows of ``targets`` and ``kept_pct`` (and ``held_gain_s``,
+        ``optimum_gain_s``).
+    chosen : pacing.targets.RideablePlan, optional
+        The plan in hand, marked on the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Gain kept [% of the optimum's gain over constant critical power]
+        against the number of targets (log scale).
+    """
+    fig = _figure((7, 4))
+    ax = fig.subplots()
+    ax.plot(curve["targets"], curve["kept_pct"], "o-", color="tab:blue", label="targets fitted to the optimum")
+    if chosen is not None:
+        ax.plot([len(chosen.table)], [chosen.kept["kept_pct"]], "s", color="tab:red", ms=8,
+                label=f"this plan ({chosen.table.attrs['by']}, {len(chosen.table)} targets)")
+    ax.axhline(100.0, color="0.4", lw=0.8, ls="--")
+    ax.set_xscale("log")
+    ax.set_xticks(list(curve["targets"]), [str(int(n)) for n in curve["targets"]])
+    ax.minorticks_off()
+    ax.set_xlabel("number of targets held")
+    ax.set_ylabel("gain kept [% of the optimum's]")
+    full = float(curve["optimum_gain_s"].iloc[0]) if len(curve) else float("nan")
+    ax.set_title(f"holding targets: what is kept of the optimum's {full:.0f} s over constant critical power",
+                 fontsize=9)
+    ax.set_ylim(min(0.0, float(curve["kept_pct"].min()) - 5) if len(curve) else 0, 105)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    return fig
+
+
 # -- writing ------------------------------------------------------------------
 def figure_bytes(fig, fmt: str = "png") -> bytes:
     """Render `fig` to PNG or SVG bytes (nothing touches the disk)."""

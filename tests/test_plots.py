@@ -11,6 +11,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -131,20 +132,24 @@ def test_cli_solve_out_writes_plan_and_figures(tmp_path, capsys):
         assert_svg(tmp_path / f"{stem}.svg")
     plan = pd.read_csv(tmp_path / "plan.csv")
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert plan["split_time_s"].sum() == pytest.approx(summary["total_time_s"], rel=1e-9)
+    # the plan is the held plan: its own splits add up to its own time, which summary.json gives
+    assert plan["split_time_s"].sum() == pytest.approx(summary["targets"]["held_time_s"], rel=1e-9)
+    assert plan["gain_s"].iloc[-1] == pytest.approx(summary["targets"]["held_gain_s"], rel=1e-9, abs=1e-9)
     assert plan["distance_m"].sum() == pytest.approx(summary["distance_m"], rel=1e-9)
     assert set(plan["kind"]) <= {"climb", "flat", "descent"}  # cut per climb, as --plan asked
     # the table is printed after the summary
     assert "Power plan per climb, descent and flat" in out and "total" in out.splitlines()[-1]
 
 
-def test_cli_solve_out_default_plan_is_per_km(tmp_path, capsys):
+def test_cli_solve_out_default_plan_is_per_climb(tmp_path, capsys):
     status, out, err = run(capsys, "solve", PROXY, "--method", "constant", "--out", tmp_path)
     assert status == 0, err
     plan = pd.read_csv(tmp_path / "plan.csv")
-    assert len(plan) == 55 and plan["start_km"].tolist() == list(range(55))
+    assert set(plan["kind"]) <= {"climb", "flat", "descent"} and len(plan) > 20
+    assert np.allclose(plan["target_power_w"], 435.0)  # constant power holds its one target everywhere
     assert "Power plan" not in out  # printed only with --plan
     assert not list(tmp_path.glob("*.svg"))
+    assert not (tmp_path / "targets.csv").exists()  # the gain-kept curve is an optimum's
 
 
 def test_cli_plan_json(capsys):

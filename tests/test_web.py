@@ -107,9 +107,10 @@ def test_bundled_course_nlp_equals_cli(client, capsys, tmp_path):
         assert got.text == (tmp_path / name).read_text(encoding="utf-8"), name
     summary = client.get(data["downloads"]["summary.json"]).json()
     assert summary["total_time_s"] == ref["total_time_s"] and summary["course"] == "ecmi2009-proxy.csv"
-    # the per-km plan covers the course
+    # the plan (per climb, descent and flat by default) covers the course, as the CLI's
     plan = data["plan"]
-    assert plan[0]["start_km"] == 0 and len(plan) == int(np.ceil(ref["distance_m"] / 1000))
+    assert plan[0]["start_km"] == 0 and len(plan) == len(pd.read_csv(tmp_path / "plan.csv"))
+    assert data["targets"]["kept_pct"] > 80 and len(data["gain_kept"]) >= 5
     assert sum(row["distance_m"] for row in plan) == pytest.approx(ref["distance_m"], rel=1e-9)
     prof = data["profile"]
     assert len(prof["power_w"]) == ref["segments"] == len(prof["distance_km"]) - 1

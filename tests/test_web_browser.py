@@ -97,7 +97,7 @@ def test_gpx_upload_solved_with_nlp_shows_the_cli_time(server, tmp_path, capsys)
 
     gpx = tmp_path / "two-hills.gpx"
     gpx.write_text(gpx_two_hills(), encoding="utf-8")
-    assert main(["solve", str(gpx), "--method", "nlp", "--json", "--quiet"]) == 0
+    assert main(["solve", str(gpx), "--method", "nlp", "--plan", "climb", "--json", "--quiet"]) == 0
     ref = json.loads(capsys.readouterr().out)
     assert main(["solve", str(gpx), "--method", "nlp", "--preset", "realistic", "--wind", "4@270", "--json",
                  "--quiet"]) == 0
@@ -134,7 +134,7 @@ def test_gpx_upload_solved_with_nlp_shows_the_cli_time(server, tmp_path, capsys)
             assert page.text_content("#summary-final-exertion") == f"{ref['final_exertion']:.3f}"
             assert "two-hills.gpx" in page.text_content("#result-title")
             rows = page.locator("#plan tbody tr").count()
-            assert rows == math.ceil(ref["distance_m"] / 1000)
+            assert rows == len(ref["plan"])  # the targets per climb, descent and flat, as the CLI's
             assert page.get_attribute("#download-segments", "href").startswith("/api/results/")
             assert page.is_hidden("#error")
             # the head-unit files beside plan.csv, fetched as the browser would (FIT: bytes with its header)

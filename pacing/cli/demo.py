@@ -12,7 +12,7 @@ def register(sub) -> None:
     p = sub.add_parser("demo", help="the main job on the bundled proxy of the report's course")
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="folder for figures and tables (default demo-out)")
     p.add_argument("--loops", type=int, default=20, help="heuristic loops (default 20)")
-    add_plan_args(p, default="km")
+    add_plan_args(p, default="km", targets=False)
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--debug", action="store_true")
     p.set_defaults(func=cmd_demo)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from ..errors import InputError, SolveError
 from ..solvers import METHODS, OPTIONS, methods_for
@@ -37,18 +38,23 @@ def method_options(args, method: str):
     return OPTIONS[method](**values)
 
 
-def add_plan_args(p: argparse.ArgumentParser, default: str | None = None) -> None:
-    """--plan and --svg (the power plan of pacing.plan and the figures of pacing.plots)."""
+def add_plan_args(p: argparse.ArgumentParser, default: str | None = None, *, targets: bool = True) -> None:
+    """--plan, --targets and --svg (the rideable targets of pacing.targets and the figures of pacing.plots)."""
     from ..plan import PLAN_BY
+    from ..targets import TARGETS_RANGE
 
     if default is None:
-        plan_help = ("print the power plan per km or per climb/descent section; "
-                     "with --out, plan.csv is cut the same way (default km)")
+        plan_help = ("print the targets to hold, one per climb/descent/flat section (climb, the default with "
+                     "--out) or per km, each solved for (NLP with one power per section); with --out in plan.csv")
         svg_help = "with --out, write every figure as SVG too"
     else:
         plan_help = f"the power plan per km or per climb/descent section, printed and in plan.csv (default {default})"
         svg_help = "write every figure as SVG too"
     p.add_argument("--plan", choices=PLAN_BY, default=default, help=plan_help)
+    if targets:
+        p.add_argument("--targets", type=int, metavar="N",
+                       help="instead, N targets chosen by segmenting the optimum (least squares), each solved for "
+                            f"({TARGETS_RANGE[0]}-{TARGETS_RANGE[1]})")
     p.add_argument("--svg", action="store_true", help=svg_help)
 
 
@@ -126,10 +132,10 @@ def cmd_simulate(args) -> int:
 
 def cmd_solve(args) -> int:
     from ..output import write_result
-    from ..plan import power_plan
     from ..plots import save_figures
     from ..rider import resolve_rider
     from ..run import solve
+    from ..targets import OPTIMA
 
     if args.svg and not args.out:
         raise InputError("--svg needs --out DIR")
@@ -140,35 +146,63 @@ def cmd_solve(args) -> int:
     result = solve(course, rider, args.method, model=model, options=method_options(args, args.method))
     if not result.success:
         raise SolveError(f"{args.method} on {course.name}: {result.message} (status {result.status})")
-    plan = power_plan(result, by=args.plan or "km") if (args.out or args.plan) else None
+    rideable = None
+    if args.out or args.plan or args.targets is not None:
+        from ..targets import TARGETS_RANGE, rideable_plan
+        from ..validate import check_number
+
+        if args.targets is not None:
+            check_number(args.targets, "--targets", low=TARGETS_RANGE[0], high=TARGETS_RANGE[1], integer=True)
+        rideable = rideable_plan(result, by=args.plan or "climb", targets=args.targets)
+    plan = None if rideable is None else rideable.table
     exported = None
     if export is not None:  # built in memory first: a bad option writes nothing
         from ..export import export_plan
 
         formats, export_options = export
         exported = export_plan(plan, course, rider, formats, export_options)
+    summary = result.summary()
+    if rideable is not None:
+        summary["targets"] = {"by": plan.attrs["by"], "sections": len(plan), **rideable.kept}
     if args.out:
-        write_result(result, args.out, plan=plan)
+        write_result(result.replace(extras={"targets": summary["targets"]}) if rideable else result, args.out,
+                     plan=plan)
         save_figures({args.method: result}, args.out, svg=args.svg)
+        if rideable is not None and result.method in OPTIMA:
+            write_gain_kept(result, rideable, args.out, svg=args.svg)
         if exported is not None:
             from ..export import write_exports
 
             write_exports(exported, args.out)
             for note in exported.notes:
                 print(f"pacing: note: {note}", file=sys.stderr)
-    summary = result.summary()
-    if args.json and args.plan:
+    if args.json and rideable is not None:
         summary["plan"] = plan.to_dict("records")
     print_summary(summary, args.json)
-    if args.plan and not args.json:
-        print_plan(plan)
+    if rideable is not None and not args.json:
+        print(f"targets     {rideable.line()}")
+        if args.plan or args.targets is not None:
+            print_plan(plan)
     return 0
+
+
+def write_gain_kept(optimum, rideable, out_dir, *, svg: bool = False) -> list:
+    """targets.csv and gain_kept.png: what holding 5..200 targets keeps of the optimum's gain."""
+    from ..output import write_text_atomic
+    from ..plots import plot_gain_kept, save_figure
+    from ..run import baseline
+    from ..targets import CURVE_COUNTS, gain_kept_curve
+
+    counts = [c for c in CURVE_COUNTS if c <= optimum.course.n_segments]
+    curve = gain_kept_curve(optimum, baseline(optimum.course, optimum.rider, model=optimum.model), counts)
+    written = [write_text_atomic(Path(out_dir) / "targets.csv", curve.to_csv(index=False, float_format="%.10g"))]
+    return written + save_figure(plot_gain_kept(curve, rideable), Path(out_dir) / "gain_kept.png", svg=svg)
 
 
 def print_plan(plan) -> None:
     from ..plan import format_plan
 
-    by = {"km": "per km", "climb": "per climb, descent and flat"}[plan.attrs["by"]]
+    by = {"km": "per km", "climb": "per climb, descent and flat"}.get(plan.attrs["by"], plan.attrs["by"])
     print(f"\nPower plan {by} ({plan.attrs['method']} on {plan.attrs['course']}, rider {plan.attrs['rider']}):")
     print(format_plan(plan))
 

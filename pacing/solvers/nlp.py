@@ -82,11 +82,12 @@ class Structure:
     wbal: bool = False
     brake: bool = False
     wind: bool = False
+    held: bool = False
 
     @classmethod
-    def of(cls, model: Model) -> "Structure":
+    def of(cls, model: Model, held: bool = False) -> "Structure":
         return cls(inertia=model.inertia, wbal=model.fatigue == "wbal", brake=model.has_speed_limit,
-                   wind=model.has_wind)
+                   wind=model.has_wind, held=held)
 
     @property
     def variables(self) -> tuple[str, ...]:
@@ -96,11 +97,13 @@ class Structure:
             names += ["surplus", "deficit"]
         if self.brake:
             names.append("brake")
+        if self.held:
+            names.append("step")
         return tuple(names)
 
     @property
     def n_constraints(self) -> int:
-        return 2 + int(self.wbal)
+        return 2 + int(self.wbal) + int(self.held)
 
 
 def make_segment(structure: Structure):
@@ -143,6 +146,9 @@ def make_segment(structure: Structure):
         else:
             rate = cp3_rate(power, par["pmax_w"], par["cp_w"], par["awc_j"])
             constraints.append(e - e_prev - rate * seg_time)
+        # ---- held sections: the power may change only where the step variable is free ----
+        if structure.held:
+            constraints.append(w[index["power"]] - w_prev[index["power"]] - w[index["step"]])
         return seg_time / par["time_scale_s"], ca.vertcat(*constraints)
 
     return segment
@@ -231,15 +237,21 @@ class PacingNLP:
         self.build_time_s = time.perf_counter() - t0
 
     def solve(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
-              p_max_w: float | None = None, warm=None, sensitivities: bool = True) -> Result:
-        """Solve for one course, rider and model; `warm` is a `Result` to start from."""
+              p_max_w: float | None = None, warm=None, sensitivities: bool = True, starts=None) -> Result:
+        """Solve for one course, rider and model; `warm` is a `Result` to start from.
+
+        `starts` (held structure only): a bool per segment, True where a
+        section starts; the power is one value per section.
+        """
         t0 = time.perf_counter()
         model = model or Model()
         n, st = self.n, self.structure
         if course.n_segments != n:
             raise InputError(f"this NLP has {n} segments, the course {course.n_segments}")
-        if Structure.of(model) != st:
-            raise InputError(f"this NLP has the structure {st}, the model needs {Structure.of(model)}")
+        if Structure.of(model, held=st.held) != st:
+            raise InputError(f"this NLP has the structure {st}, the model needs {Structure.of(model, st.held)}")
+        if st.held and (starts is None or len(starts) != n or not starts[0]):
+            raise InputError("a held NLP needs a section start per segment, the first one True")
         p_max_w = DEFAULT_PMAX_FRACTION * rider.pmax_w if p_max_w is None else float(p_max_w)
         if not 0 <= p_min_w < p_max_w < rider.pmax_w:
             raise InputError(f"need 0 <= p_min_w < p_max_w < Pm, got {p_min_w:g}, {p_max_w:g}, Pm={rider.pmax_w:g}")
@@ -271,10 +283,16 @@ class PacingNLP:
             "deficit": (0 * ones, inf * ones, np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
             "brake": (0 * ones, inf * ones, warm.series.get("brake_n", 0 * ones) / mg),
         }
+        if st.held:
+            free = np.where(np.asarray(starts, dtype=bool), inf, 0.0)
+            warm_power = columns["power"][2]
+            step = np.diff(np.concatenate([[0.0], warm_power]))
+            columns["step"] = (-free, free, np.where(np.isfinite(free), step, 0.0))
         columns["end_speed"] = columns["speed"]
         lbx, ubx, x0 = (np.column_stack([columns[v][j] for v in st.variables]).ravel() for j in range(3))
         lbg = np.zeros(st.n_constraints * n)
-        ubg = np.column_stack([0 * ones, inf * ones] + ([0 * ones] if st.wbal else [])).ravel()
+        ubg = np.column_stack([0 * ones, inf * ones] + ([0 * ones] if st.wbal else [])
+                              + ([0 * ones] if st.held else [])).ravel()
         # ---- solve -------------------------------------------------------
         solver = self.nlp.solver
         sol = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -306,7 +324,11 @@ class PacingNLP:
             status_text += f"; plan failed the re-check by simulate: {exc}"
         success = converged and feasible
         # convex in segment times (docs/model.md): certified at IPOPT's full tolerance, not an "acceptable" stop
-        extras["certified_global"] = bool(success and model.is_report and status_text == "Solve_Succeeded")
+        # (held sections tie the powers by equalities that are not convex in the segment times: never certified)
+        extras["certified_global"] = bool(success and model.is_report and not st.held
+                                          and status_text == "Solve_Succeeded")
+        if st.held:
+            extras["sections"] = int(np.count_nonzero(starts))
         if success and sensitivities:
             extras["sensitivities"] = self._sensitivities(sol, params, theta)
         status = 0 if success else (1 if not converged else 2)
@@ -381,12 +403,40 @@ def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Mod
             warm = simulate_start(course, rider, warm.power_w, model, "exact")
     else:
         warm = None
+    starts = None if opts.sections_m is None else section_starts(course, opts.sections_m)
+    if starts is not None and warm is not None:  # a start that holds each section's power
+        warm = simulate_start(course, rider, held_power(warm.power_w, warm.time_s, starts), model, warm.method)
     ipopt = default_ipopt_options(opts.tol)
     ipopt["max_iter"] = opts.max_iter
     ipopt.update(opts.ipopt_options or {})
-    structure = Structure.of(model)
+    structure = Structure.of(model, held=starts is not None)
     problem = (get_problem(course.n_segments, ipopt, structure) if opts.reuse
                else PacingNLP(course.n_segments, structure, ipopt))
     result = problem.solve(course, rider, model=model, p_min_w=opts.p_min_w, p_max_w=opts.p_max_w, warm=warm,
-                           sensitivities=opts.sensitivities)
+                           sensitivities=opts.sensitivities and starts is None, starts=starts)
     return result.replace(wall_time_s=time.perf_counter() - t0)
+
+
+def section_starts(course, sections_m) -> np.ndarray:
+    """True for each segment where a section starts; `sections_m` are section starts [m] along the course.
+
+    Each start moves to the nearest segment end (a section is a run of whole
+    segments); the first segment always starts one.
+    """
+    points = course.cumulative_m
+    edges = np.asarray(sections_m, dtype=float)
+    edges = edges[(edges > 0) & (edges < points[-1])]
+    nearest = np.clip(np.searchsorted(points, edges), 1, len(points) - 1)
+    nearest = np.where(np.abs(points[nearest - 1] - edges) < np.abs(points[nearest] - edges), nearest - 1, nearest)
+    starts = np.zeros(course.n_segments, dtype=bool)
+    starts[0] = True
+    starts[nearest[(nearest > 0) & (nearest < course.n_segments)]] = True
+    return starts
+
+
+def held_power(power_w, time_s, starts) -> np.ndarray:
+    """Each section's time-weighted mean of `power_w` [W], on every segment of the section."""
+    section = np.cumsum(np.asarray(starts, dtype=bool)) - 1
+    work = np.bincount(section, weights=np.asarray(power_w) * np.asarray(time_s))
+    time = np.bincount(section, weights=np.asarray(time_s))
+    return (work / time)[section]

@@ -77,6 +77,8 @@ class NLPOptions(Options):
     sensitivities: bool = option(True, "seconds gained per unit of CP, W', mass and drag area", flag="")
     reuse: bool = option(True, "reuse the built NLP of this segment count and structure", flag="")
     ipopt_options: object = option(None, "IPOPT options that override the defaults", kind="mapping", flag="")
+    sections_m: object = option(None, "hold one power per section: the sections' starts along the course",
+                                kind="any", unit="m", flag="")
     heuristic_options: object = option(None, "options of the heuristic run a warm start 'heuristic' makes "
                                        "(default: one loop)", kind="any", flag="")
 
@@ -93,6 +95,11 @@ class NLPOptions(Options):
                 raise InputError(f"nlp option ipopt_options: {key} must be a string or a number, got {value!r}")
             if isinstance(value, float):
                 check_number(value, f"nlp option ipopt_options: {key}")
+        if self.sections_m is not None:
+            starts = check_array(np.ravel(self.sections_m), "nlp option sections_m", low=0, item="section")
+            if starts.size == 0 or np.any(np.diff(starts) <= 0):
+                raise InputError("nlp option sections_m: section starts [m] must increase")
+            object.__setattr__(self, "sections_m", tuple(float(x) for x in starts))
         heuristic = self.heuristic_options
         if not isinstance(heuristic, HeuristicOptions):
             base = HeuristicOptions(loops=1)

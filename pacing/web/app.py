@@ -65,6 +65,7 @@ from ..export import ExportOptions
 from ..model import PRESETS as MODEL_PRESETS
 from ..model import Model, make_model
 from ..plan import PLAN_BY
+from ..targets import TARGETS_RANGE
 from ..rider import PRESETS, Rider
 from ..solvers import METHODS
 from .jobs import PoolFull, SolvePool, run_solve
@@ -81,7 +82,7 @@ COURSE_SUFFIXES = (".csv", ".gpx", ".tcx", ".fit")
 #: Solves whose files stay downloadable.
 RESULTS_KEPT = 64
 #: The files of a solve the page offers.
-DOWNLOADS = ("plan.csv", "segments.csv", "summary.json") + EXPORT_FILES
+DOWNLOADS = ("plan.csv", "segments.csv", "summary.json", "targets.csv") + EXPORT_FILES
 MEDIA_TYPES = {".csv": "text/csv; charset=utf-8", ".json": "application/json; charset=utf-8",
                ".fit": "application/vnd.ant.fit", ".zwo": "application/xml; charset=utf-8",
                ".erg": "text/plain; charset=utf-8", ".mrc": "text/plain; charset=utf-8"}
@@ -157,7 +158,8 @@ SolveForm = create_model(
     track=(str | None, Field(None, max_length=200)),
     preset=(str, Field("ecmi2009", max_length=200)),
     model_preset=(Literal[tuple(MODEL_PRESETS)], "report"),
-    plan=(Literal[PLAN_BY], "km"),
+    plan=(Literal[PLAN_BY], "climb"),
+    targets=(int | None, Field(None, ge=TARGETS_RANGE[0], le=TARGETS_RANGE[1])),
     course_file=(Any, None),  # the upload, read by its own File() parameter; declared so that extra="forbid" lets it be
     **{f.name: _form_type(f) for f in RIDER_FIELDS + MODEL_FIELDS + EXPORT_FIELDS},
 )
@@ -222,7 +224,7 @@ def _field_message(err: dict) -> str:
     labels = {f.name: f"{f.label} [{f.unit}]" if f.unit else f.label
               for f in RIDER_FIELDS + MODEL_FIELDS + EXPORT_FIELDS}
     labels.update(method="Method", track="Bundled course", preset="Rider preset", course_file="Course file",
-                  model_preset="Model preset", plan="Targets")
+                  model_preset="Model preset", plan="Targets", targets="Number of targets")
     return f"{labels.get(key, key)}: {err.get('msg', 'invalid')}"
 
 
@@ -323,6 +325,7 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             "export_fields": EXPORT_FIELDS,
             "export_defaults": ExportOptions().to_dict(),
             "plans": PLAN_LABELS,
+            "targets_range": TARGETS_RANGE,
             "presets": {k: r.to_dict() for k, r in presets.items()},
             "model_presets": {k: make_model(k).to_dict() for k in MODEL_PRESETS},
             "tracks": list(tracks),
@@ -373,7 +376,7 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
                                                                                    if k != "preset"}).is_report
                                  else FALLBACK_METHOD)
         job = {"path": str(path), "display_name": shown, "rider": rider.to_dict(), "model": model,
-               "method": method, "plan": form.plan, "export": _export(form)}
+               "method": method, "plan": form.plan, "targets": form.targets, "export": _export(form)}
         try:
             future = state["pool"].submit(job, cleanup=cleanup)
         except PoolFull as exc:

@@ -104,9 +104,9 @@ def run_solve(job: dict) -> dict:
     from ..io import read_course
     from ..model import make_model
     from ..output import write_result
-    from ..plan import power_plan
     from ..rider import Rider
     from ..run import baseline, gain, solve
+    from ..targets import CURVE_COUNTS, OPTIMA, gain_kept_curve, rideable_plan
 
     method = job["method"]
     rider = Rider(**job["rider"])
@@ -120,13 +120,21 @@ def run_solve(job: dict) -> dict:
 
     summary = result.summary()
     summary["course"] = job["display_name"]
-    plan = power_plan(result, by=job.get("plan") or "km")
+    rideable = rideable_plan(result, by=job.get("plan") or "climb", targets=job.get("targets"), base=base)
+    plan = rideable.table
+    summary["targets"] = {"by": plan.attrs["by"], "sections": len(plan), **rideable.kept}
+    curve = None
+    if result.method in OPTIMA:  # what 5..200 targets keep, so the rider can choose how many to hold
+        curve = gain_kept_curve(result, base, [n for n in CURVE_COUNTS if n <= course.n_segments])
     exported = export_plan(plan, course, rider, tuple(FORMATS), job.get("export") or {},
                            name=job["display_name"])
     out_dir = tempfile.mkdtemp(prefix="pacing-web-out-")
     try:
         # the files of `pacing solve FILE --out DIR`, written by the same functions
-        files: dict = {p.name: p.read_text(encoding="utf-8") for p in write_result(result, out_dir, plan=plan)}
+        written = write_result(result.replace(extras={"targets": summary["targets"]}), out_dir, plan=plan)
+        files: dict = {p.name: p.read_text(encoding="utf-8") for p in written}
+        if curve is not None:
+            files["targets.csv"] = curve.to_csv(index=False, float_format="%.10g")
     finally:
         shutil.rmtree(out_dir, ignore_errors=True)
     # summary.json names the server's temporary copy; the user knows the file by its own name
@@ -151,6 +159,8 @@ def run_solve(job: dict) -> dict:
             "exertion": _rounded(result.exertion, 4),
         },
         "plan_by": plan.attrs["by"],
+        "targets": summary["targets"],
+        "gain_kept": [] if curve is None else curve.to_dict(orient="records"),
         "plan_columns": list(plan.columns),
         "plan": plan.to_dict(orient="records"),
         "export": {"ftp_w": exported.ftp_w, "origin": list(exported.origin), "notes": list(exported.notes)},

@@ -188,9 +188,31 @@ function render(data) {
   $("export-ftp").textContent = `(ZWO and MRC in percent of FTP ${data.export.ftp_w.toFixed(0)} W)`;
   $("export-notes").textContent = data.export.notes.join(" ");
   $("export-notes").hidden = data.export.notes.length === 0;
+  const t = data.targets;
+  $("targets-kept").textContent = `Holding these ${t.sections} targets: ${hms(t.held_time_s)}, max exertion ` +
+    `${t.held_max_exertion.toFixed(3)}; you keep ${t.held_gain_s.toFixed(0)} s of the optimum's ` +
+    `${t.optimum_gain_s.toFixed(0)} s (${t.kept_pct.toFixed(1)} %).`;
   $("results").hidden = false;
   renderTable(data.plan_columns, data.plan);
   renderPlot(data);
+  renderGainKept(data);
+}
+
+// What holding N targets keeps of the optimum's gain, with this plan marked.
+function renderGainKept(data) {
+  const rows = data.gain_kept || [], shown = rows.length > 0;
+  for (const id of ["gain-kept-title", "gain-kept-hint"]) $(id).hidden = !shown;
+  if (shown) $("download-targets").href = data.downloads["targets.csv"];
+  if (!shown || typeof Plotly === "undefined") { $("gain-kept").innerHTML = ""; return; }
+  const t = data.targets;
+  Plotly.react("gain-kept", [
+    { type: "scatter", mode: "lines+markers", x: rows.map((r) => r.targets), y: rows.map((r) => r.kept_pct),
+      name: "targets fitted to the optimum", hovertemplate: "%{x} targets: %{y:.1f} %<extra></extra>" },
+    { type: "scatter", mode: "markers", x: [t.sections], y: [t.kept_pct], name: `this plan (${t.by})`,
+      marker: { symbol: "square", size: 11, color: "#c0392b" } },
+  ], { height: 320, margin: { t: 10, r: 10 }, xaxis: { type: "log", title: { text: "number of targets held" } },
+       yaxis: { title: { text: "gain kept [% of the optimum's]" }, range: [0, 105] },
+       legend: { x: 1, xanchor: "right", y: 0.02 } }, { responsive: true, displaylogo: false });
 }
 
 async function submit(event) {
@@ -207,6 +229,7 @@ async function submit(event) {
   body.append("model_preset", $("model_preset").value);
   for (const name of MODEL_FIELDS) body.append(name, $(name).value);
   body.append("plan", $("plan_by").value);
+  if ($("targets").value !== "") body.append("targets", $("targets").value);
   // an empty export field means "the default" (FTP: the rider's critical power), so it is not sent
   for (const name of EXPORT_FIELDS) if ($(name).value !== "") body.append(name, $(name).value);
   if (source() === "upload") body.append("course_file", $("course-file").files[0]);
