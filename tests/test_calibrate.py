@@ -20,8 +20,9 @@ import pytest
 from geographiclib.geodesic import Geodesic
 
 from pacing import InputError
-from pacing.calibrate import EFFICIENCY, WHEEL_INERTIA_KG_M2, WHEEL_RADIUS_M, fit_cda_crr, virtual_elevation
+from pacing.calibrate import EFFICIENCY, CalibrationOptions, fit_cda_crr, virtual_elevation
 from pacing.cli import main
+from pacing.constants import WHEEL_MASS_EQUIVALENT_KG
 from pacing.model import air_density
 from pacing.physics import power_from_speed
 from pacing.ride import COLUMNS, read_ride
@@ -49,7 +50,7 @@ def synthetic_ride(cda=CDA, crr=CRR, mass=MASS, duration_s=3600.0, rng=None, sig
     """A 1 Hz ride simulated from known parameters (module doc); `brake` = (t0, t1, force [N])."""
     from scipy.integrate import solve_ivp
 
-    m_eff = mass + WHEEL_INERTIA_KG_M2 / WHEEL_RADIUS_M ** 2
+    m_eff = mass + WHEEL_MASS_EQUIVALENT_KG
 
     def rhs(t, y):
         x, v = y
@@ -169,7 +170,7 @@ def test_a_brake_is_trimmed_away():
     # within the noise (the bounds of the noisy test).
     top = float(synthetic_ride(duration_s=1800.0).pipe(lambda r: r.time_s[r.speed_ms.idxmax()]))
     ride = synthetic_ride(brake=(top - 20.0, top, 30.0), rng=7, sigma_p=5.0, sigma_v=0.05, sigma_z=0.3)
-    untrimmed = fit_cda_crr(ride, MASS, trim=math.inf)
+    untrimmed = fit_cda_crr(ride, MASS, trim=1e6)
     trimmed = fit_cda_crr(ride, MASS)
     assert any("windows dropped" in n for n in trimmed.notes)
     assert abs(untrimmed.cda_m2 / CDA - 1) > 0.02 and abs(untrimmed.crr / CRR - 1) > 0.08
@@ -301,21 +302,34 @@ def test_read_ride_not_a_gps_file(tmp_path):
 
 
 # -- bad input to the fit --------------------------------------------------------------
-@pytest.mark.parametrize("kwargs, message", [
-    ({"mass_kg": -80.0}, "mass_kg must be a positive"),
-    ({"mass_kg": float("nan")}, "mass_kg must be a positive"),
-    ({"efficiency": 1.2}, "efficiency must be at most 1"),
-    ({"speed_source": "gps"}, "unknown speed source 'gps'"),
-    ({"window_m": 0.0}, "window_m must be a positive"),
-    ({"trim": 0.5}, "trim must be a number above 1"),
-    ({"cda_bounds": (0.5, 0.1)}, "cda_bounds must be finite"),
-    ({"temperature_c": -300.0}, "temperature_c must be"),
-    ({"rho_kg_m3": 0.0}, "rho_kg_m3 must be a positive"),
+@pytest.mark.parametrize("mass, fields, message", [
+    (-80.0, {}, r"mass_kg must be in \(0, 1000\] kg, got -80"),
+    (float("nan"), {}, "mass_kg must be a finite number"),
+    (MASS, {"efficiency": 1.2}, r"calibration option efficiency must be in \[0.5, 1\], got 1.2"),
+    (MASS, {"speed_source": "gps"}, "speed_source must be one of auto, device, distance, got 'gps'"),
+    (MASS, {"window_m": 0.0}, r"window_m must be in \[50, 100000\] m"),
+    (MASS, {"trim": 0.5}, r"trim must be in \(1, 1e\+06\]"),
+    (MASS, {"cda_min_m2": 0.5, "cda_max_m2": 0.1}, "cda_min_m2 = 0.5 must be below cda_max_m2 = 0.1"),
+    (MASS, {"temperature_c": -300.0}, "temperature_c must be in"),
+    (MASS, {"rho_kg_m3": 0.0}, "rho_kg_m3 must be in"),
+    (MASS, {"min_speed": 2.0}, "unknown calibration option 'min_speed'"),
 ])
-def test_bad_parameters(short_ride, kwargs, message):
-    kwargs = {"mass_kg": MASS, **kwargs}
+def test_bad_parameters(short_ride, mass, fields, message):
     with pytest.raises(InputError, match=message):
-        fit_cda_crr(short_ride, **kwargs)
+        fit_cda_crr(short_ride, mass, **fields)
+
+
+def test_options_have_one_home_and_the_cli_derives_its_flags():
+    # every field of CalibrationOptions that has a flag is a flag of `pacing calibrate`, with its default
+    from pacing.cli import get_parser
+    from pacing.cli.args import flag_of
+
+    sub = next(a for a in get_parser()._actions if a.dest == "command").choices["calibrate"]
+    flags = {s for a in sub._actions for s in a.option_strings}
+    for name, spec in CalibrationOptions.specs().items():
+        flag = flag_of(name, spec)
+        assert not flag or flag in flags, name
+    assert CalibrationOptions().min_power_w == 20.0 and "--min-power" in flags
 
 
 def test_missing_column(short_ride):
