@@ -11,6 +11,8 @@ distance_m    distance ridden since the first sample [m]
 elevation_m   recorded elevation [m] (NaN where the point has none)
 speed_ms      recorded speed [m/s] (NaN where the file has none)
 power_w       recorded power [W] (NaN where the file has none)
+lat_deg       WGS84 latitude of the sample [degrees]
+lon_deg       WGS84 longitude of the sample [degrees]
 ============  ==========================================================
 
 The distance is the device's own (TCX ``DistanceMeters``, usually from a
@@ -34,10 +36,39 @@ import numpy as np
 
 from .errors import InputError
 
-COLUMNS = ("time_s", "distance_m", "elevation_m", "speed_ms", "power_w")
+COLUMNS = ("time_s", "distance_m", "elevation_m", "speed_ms", "power_w", "lat_deg", "lon_deg")
 
 _DISTANCE_TAGS = {"distancemeters"}
 _SPEED_TAGS = {"speed"}
+
+
+def as_ride(ride):
+    """`ride` as a table of samples: a table is kept as it is, a path is read by `read_ride`."""
+    if isinstance(ride, (str, Path)):
+        return read_ride(ride)
+    return ride
+
+
+def ride_name(ride) -> str:
+    """What messages call a ride: its ``attrs["source"]``, else ``"ride"``."""
+    attrs = getattr(ride, "attrs", None) or {}
+    return str(attrs.get("source", "ride"))
+
+
+def path_m(ride) -> np.ndarray:
+    """Distance along the recorded path at each sample [m]: the geodesic length of the positions.
+
+    The distance a course made of the ride's points measures (`pacing.pieces`);
+    the ``distance_m`` column where the table has no positions.
+    """
+    from .geodesy import geodesic_steps
+
+    if {"lat_deg", "lon_deg"} <= set(getattr(ride, "columns", ())):
+        lat, lon = np.asarray(ride["lat_deg"], dtype=float), np.asarray(ride["lon_deg"], dtype=float)
+        if np.isfinite(lat).all() and np.isfinite(lon).all():
+            return np.concatenate([[0.0], np.cumsum(geodesic_steps(lat, lon)[0])])
+    d = np.asarray(ride["distance_m"], dtype=float)
+    return d - d[0]
 
 
 def read_ride(path: str | Path):
@@ -52,7 +83,7 @@ def read_ride(path: str | Path):
     -------
     pandas.DataFrame
         Columns ``time_s``, ``distance_m``, ``elevation_m``, ``speed_ms``,
-        ``power_w`` (see the module doc), one row per point with a time
+        ``power_w``, ``lat_deg``, ``lon_deg`` (see the module doc), one row per point with a time
         stamp; ``attrs`` as in the module doc.
 
     Raises
@@ -104,6 +135,8 @@ def read_ride(path: str | Path):
         "elevation_m": np.asarray(track.ele_m, dtype=float)[order],
         "speed_ms": speed[order],
         "power_w": np.asarray(track.power_w, dtype=float)[order],
+        "lat_deg": np.asarray(track.lat_deg, dtype=float)[order],
+        "lon_deg": np.asarray(track.lon_deg, dtype=float)[order],
     })
     frame.attrs.update({
         "source": str(path),

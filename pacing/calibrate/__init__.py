@@ -14,13 +14,20 @@ Summed from a start it is the *virtual elevation*: the road profile the
 ride would have had if the guessed c_wA and c_r were the rider's.  With the
 right values it lies on the recorded elevation; with too large a c_wA it
 falls away wherever the rider is fast, with too large a c_r it falls away
-in proportion to the distance ridden.  `fit_cda_crr` chooses the two (and,
-on request, the mass) by least squares between the virtual and the
-recorded profile.
+in proportion to the distance ridden.  `fit_cda_crr` chooses them, with the
+mass / power scale and the wind, by least squares between the virtual and
+the recorded profile, in two stages (`pacing.calibrate.fit`): the ride
+alone, whose jackknife says what the ride determines and what it
+confounds; then the ride with what is known before (priors), which is the
+answer.  Every fit carries its warnings (`pacing.calibrate.checks`) and,
+for a ride with positions, a held-out check: each half fitted alone, the
+other half replayed from its recorded power (`pacing.replay`).
 
 The package: `options` (`CalibrationOptions`, the one home of every
-default), `steps` (the steps used and the energy columns), `fit` (the
-least squares), `result` (`Calibration`).
+default), `steps` (the steps used and the energy columns), `problem` (the
+unknowns, residual and Jacobian), `fit` (the two stages), `checks`
+(warnings, held-out check), `result` (`Calibration`), `calibration`
+(`fit_cda_crr`), `text` (the terminal's view).
 
 What is fitted, and why so
 --------------------------
@@ -51,11 +58,29 @@ What is fitted, and why so
 * **The mass.**  Only ``eta P / m``, ``c_wA / m`` and c_r enter the
   balance.  On a climb a mass too small by 10 % raises c_r by about 10 %
   of the grade (0.006 on 6 %), so the c_r of a hilly ride is only as good
-  as the mass.  With ``fit_mass=True`` the mass is a third unknown: what is
-  fitted is then ``m / (eta k)``, with k the power meter's scale error,
-  c_r is free of both, and c_wA comes with the same factor, so that the
-  fitted triple reproduces the ride's speeds from that power meter's
-  watts.
+  as the mass.  The mass is therefore an unknown with a prior: what is
+  fitted is ``m / (eta k)``, with k the power meter's scale error, about
+  the given mass with the uncertainties of the mass (`mass_sd_kg`) and of
+  the meter (`power_scale_sd`) added in quadrature, since a ride can never
+  tell the two apart.  c_r is free of both, and c_wA comes with the same
+  factor, so that the fitted triple reproduces the ride's speeds from that
+  power meter's watts.  ``fit_mass=True`` drops the prior; a mass and a
+  meter known exactly (both spreads 0) leave the mass out.
+* **The wind** (`wind`): none, a constant wind (its east and north
+  components, prior spread `wind_sd_ms` about calm), or that plus a
+  headwind per heading sector (shelter, a wind that turns; prior spread
+  `sector_sd_ms` about the constant wind).  The drag of each step then
+  uses the air speed along and across the direction of travel, taken from
+  the positions over 20 m (`pacing.calibrate.steps.HEADING_BASE_M`).  A
+  constant wind is what turns the Austin ride from a c_wA at its lower
+  bound into a rider; it is determined only where the ride turns (laps,
+  out-and-back), and the warnings say when it is not.
+* **Crr's prior** from the tyre (`tyre`: race, training, gravel) and the
+  surface (`surface`: smooth, road, rough, gravel): the tyre's casing
+  losses times the surface's factor, with a relative spread of 35 %
+  (`pacing.calibrate.options.TYRE_CRR`, `SURFACE_FACTOR`).  Where the ride
+  fixes Crr, the prior hardly moves it; where the ride confounds it with
+  c_wA or the mass, the prior decides, and the warning says so.
 
 Steps left out
 --------------
@@ -89,8 +114,17 @@ steps are noisy and ``v^3`` of a noisy speed is biased upwards.  Power is
 the mean of the step's two samples.  Air density is the package's
 `pacing.model.air_density` at the recorded elevation (the standard
 atmosphere, or `temperature_c` at the ride's start with the standard lapse
-rate), unless `rho_kg_m3` is given.  Wind is not modelled; it
-shows in the residual and, on average over a ride, in c_r and c_wA.
+rate), unless `rho_kg_m3` is given.
+
+The protocol that gives good numbers (Chung 2012; GoldenCheetah's Aerolab
+guide): a calm day; laps of a short loop, or an out-and-back ridden
+several times, so that every wind is met from both sides and every lap
+can be pinned to the same height; a range of speeds (some laps easy, some
+hard), since only speed variation tells c_wA (``v^3``) from c_r (``v``);
+no braking, no drafting, the same position throughout; the mass weighed
+with the bicycle and kit; a power meter zeroed before the ride.  A road
+ride with stops and traffic gives what this package's warnings say it
+gives: often the drag at one speed, and a mass / power scale.
 
 References
 ----------
@@ -100,9 +134,17 @@ References
    A. R. Coggan, "Validation of a mathematical model for road cycling
    power", J. Appl. Biomech. 14, 276-291, 1998 (drivetrain efficiency
    0.976, wheels' moment of inertia 0.14 kg m^2, tyre radius 0.311 m).
+.. [3] J. C. Martin, A. S. Gardner, M. Barras and D. T. Martin,
+   "Aerodynamic drag area of cyclists determined with field-based
+   measures", Sportscience 10, 68-69, 2006.
+.. [4] GoldenCheetah, "Aerolab" (testing protocols: loops, out-and-backs,
+   half-pipes), https://github.com/GoldenCheetah/GoldenCheetah/wiki.
+.. [5] P. Debraux, F. Grappe, A. V. Manolova and W. Bertucci,
+   "Aerodynamic drag in cycling: methods of assessment", Sports
+   Biomechanics 10, 197-218, 2011.
 """
 from ..constants import DRIVETRAIN_EFFICIENCY as EFFICIENCY
-from .fit import fit_cda_crr, virtual_elevation
+from .calibration import fit_cda_crr, virtual_elevation
 from .options import CalibrationOptions
 from .result import Calibration
 

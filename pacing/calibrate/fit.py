@@ -1,168 +1,149 @@
-"""The least-squares fit of c_wA, c_r (and the mass) to the windows of a ride."""
+"""The procedure of a calibration: what the ride alone says, then the ride with what is known.
+
+1. **The ride alone.**  Every unknown free inside its bounds (only the
+   sectors' spread about the constant wind is kept, since without it a
+   constant wind and the sectors say the same thing twice); windows whose
+   residual RMS exceeds `trim` times the median are dropped and the fit
+   repeated.  Its jackknife over the windows (leave one out) gives the
+   honest spread of each unknown *from the ride* and their correlations:
+   the confounding the warnings report (`pacing.calibrate.checks`).
+2. **The data weight.**  The samples of a window are strongly correlated,
+   so the least-squares covariance ``sigma^2 (J^T J)^-1`` is too small;
+   the factor ``f`` by which the jackknife variances exceed it (the median
+   over the unknowns) counts how many samples make one independent one.
+   The data enter the next step with weight ``1 / (sigma sqrt(f))``.
+   (A jackknife of step 3 itself would understate its spread wherever a
+   prior decides, because every replicate holds the same prior; its
+   Gauss-Newton covariance, with the weight of step 2, does not.)
+3. **The ride with the priors.**  The weighted windows and one row per
+   prior (Crr from the tyre and surface, the mass with its uncertainty,
+   the wind's spread): the answer, with its own jackknife.  Where the
+   ride determines an unknown the prior hardly moves it; where it does
+   not, the prior decides, and the warnings say so.
+"""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
 from . import steps as _steps
 from .options import CalibrationOptions
-from .result import Calibration
+from .problem import Problem
 
 #: Rounds of trimming (drop the worst windows, refit).
 TRIM_ROUNDS = 5
+#: The jackknife leaves out one of at most this many groups of neighbouring windows (delete-a-group).
+JACKKNIFE_GROUPS = 12
 
 
-class _Problem:
-    """The centred windows of a ride and the residual of virtual minus recorded elevation."""
+@dataclass(frozen=True, eq=False)
+class Outcome:
+    """What `fit_steps` found (the raw material of a `Calibration`)."""
 
-    def __init__(self, blocks, mass_kg: float, options: CalibrationOptions):
-        self.blocks = blocks
-        self.mass_kg = float(mass_kg)
-        self.fit_mass = options.fit_mass
-        self.names = ["cda_m2", "crr"] + (["mass_kg"] if self.fit_mass else [])
-        bounds = [options.cda_bounds, options.crr_bounds] + ([options.mass_bounds] if self.fit_mass else [])
-        self.lower, self.upper = (np.array(b, dtype=float) for b in zip(*bounds))
-        margin = 1e-6 * (self.upper - self.lower)  # least_squares wants a start strictly inside
-        start = [0.3, 0.005] + ([self.mass_kg] if self.fit_mass else [])
-        self.start = np.clip(start, self.lower + margin, self.upper - margin)
-        self.scale = np.array([0.1, 0.001] + ([10.0] if self.fit_mass else []))
+    problem: Problem
+    keep: list
+    x: np.ndarray            # with the priors
+    cov: np.ndarray          # its covariance: Gauss-Newton of the weighted problem with the priors
+    x_data: np.ndarray       # the ride alone
+    cov_data: np.ndarray     # its jackknife covariance
+    replicates_data: np.ndarray
+    weight: float
+    inflation: float
+    sigma_m: float
+    notes: tuple
 
-    def mass(self, x) -> float:
-        return x[2] if self.fit_mass else self.mass_kg
+    @property
+    def names(self):
+        return self.problem.names
 
-    def residual(self, x, Q, A, K, R, Z):
-        return (Q - x[0] * A) / self.mass(x) - K - x[1] * R - Z
+    def value(self, name, data=False) -> float:
+        return float((self.x_data if data else self.x)[self.names.index(name)])
 
-    def jacobian(self, x, Q, A, K, R, Z):
-        m = self.mass(x)
-        cols = [-A / m, -R] + ([-(Q - x[0] * A) / m ** 2] if self.fit_mass else [])
-        return np.column_stack(cols)
+    def se(self, name, data=False) -> float:
+        cov = self.cov_data if data else self.cov
+        return float(np.sqrt(cov[self.names.index(name), self.names.index(name)]))
 
-    def solve(self, keep) -> np.ndarray:
-        """The least-squares values over the windows `keep`."""
-        from scipy.optimize import least_squares
+    def correlation(self, a: str, b: str) -> float:
+        """Correlation of two unknowns' estimates from the ride alone (jackknife)."""
+        i, j = self.names.index(a), self.names.index(b)
+        denom = math.sqrt(self.cov_data[i, i] * self.cov_data[j, j])
+        return float(self.cov_data[i, j] / denom) if denom > 0 else float("nan")
 
-        cols = tuple(np.concatenate([self.blocks[i][j] for i in keep]) for j in range(5))
-        fit = least_squares(self.residual, self.start, jac=self.jacobian, args=cols, bounds=(self.lower, self.upper),
-                            method="trf", x_scale=self.scale, xtol=1e-12, ftol=1e-12, gtol=1e-12)
-        return fit.x
-
-    def window_rms(self, i, x) -> float:
-        return float(np.sqrt(np.mean(self.residual(x, *self.blocks[i]) ** 2)))
-
-    def n_samples(self, keep) -> int:
-        return int(sum(len(self.blocks[i][4]) for i in keep))
+    def rms_m(self) -> float:
+        p = self.problem
+        total = sum(p.window_rms(self.x, i) ** 2 * len(p.z_centred[i]) for i in self.keep)
+        return math.sqrt(total / p.n_samples(self.keep))
 
 
-def fit_cda_crr(ride, mass_kg: float, options: CalibrationOptions | dict | None = None, **fields) -> Calibration:
-    """Fit drag area and rolling coefficient to a ride by virtual elevation.
-
-    Parameters
-    ----------
-    ride : pandas.DataFrame or str or Path
-        Samples as from `pacing.ride.read_ride` (columns ``time_s``,
-        ``distance_m``, ``elevation_m``, ``speed_ms``, ``power_w``), or a
-        ride file to read.
-    mass_kg : float
-        Total mass of rider and bicycle [kg]; the starting value when the
-        mass is fitted.
-    options : CalibrationOptions or mapping, optional
-        The step filters, the physics and the bounds of the fit
-        (`pacing.calibrate.CalibrationOptions`); keywords change fields.
-
-    Returns
-    -------
-    Calibration
-
-    Raises
-    ------
-    InputError
-        A bad option, a ride without the columns, or too few usable
-        samples (fewer than 2 windows).
-
-    References
-    ----------
-    .. [1] R. Chung, "Estimating CdA with a power meter", 2012.
-    .. [2] J. C. Martin et al., "Validation of a mathematical model for
-       road cycling power", J. Appl. Biomech. 14, 276-291, 1998.
-
-    Examples
-    --------
-    >>> from pacing.ride import read_ride                          # doctest: +SKIP
-    >>> fit = fit_cda_crr(read_ride("ride.tcx"), mass_kg=83.0)     # doctest: +SKIP
-    >>> fit.cda_m2, fit.crr, fit.rms_m                             # doctest: +SKIP
-    """
-    opts = CalibrationOptions.make(options, **fields)
-    steps = _steps.prepare(ride, mass_kg, opts)
-    windows = _steps.windows(steps, opts.window_m)
+def fit_steps(steps, mass_kg: float, options: CalibrationOptions, wind: str, *, weight: float | None = None,
+              jackknife: bool = True) -> Outcome:
+    """Fit the windows of `steps` (module doc); `weight` given: skip step 2 and use it (a half of a ride)."""
+    windows = _steps.windows(steps, options.window_m)
     if len(windows) < 2:
-        raise InputError(f"{steps.name}: only {len(windows)} window(s) of {opts.window_m:g} m of usable samples; "
+        raise InputError(f"{steps.name}: only {len(windows)} window(s) of {options.window_m:g} m of usable samples; "
                          "a fit needs at least 2")
-    problem = _Problem([_steps.block(steps, a, b) for a, b in windows], mass_kg, opts)
-    notes = list(steps.notes)
-    keep, x = _trimmed_fit(problem, opts.trim, notes)
-    se = _jackknife(problem, keep)
-    notes += _bound_notes(problem, x)
-    used = np.zeros(len(steps.r), dtype=bool)
-    for i in keep:
-        used[windows[i][0]:windows[i][1]] = True
-    n_samples = problem.n_samples(keep)
-    rms_m = math.sqrt(sum(problem.window_rms(i, x) ** 2 * len(problem.blocks[i][4]) for i in keep) / n_samples)
-    return Calibration(
-        cda_m2=float(x[0]), crr=float(x[1]), rms_m=float(rms_m), n_samples=n_samples, n_windows=len(keep),
-        cda_se_m2=float(se[0]), crr_se=float(se[1]), mass_se_kg=float(se[2]) if opts.fit_mass else 0.0,
-        mass_kg=float(problem.mass(x)), mass_fitted=bool(opts.fit_mass), efficiency=float(opts.efficiency),
-        rho_kg_m3=float(np.mean(steps.rho[used])), window_m=float(opts.window_m), notes=tuple(notes))
+    problem = Problem(steps, windows, mass_kg, options, wind)
+    notes = []
+    keep, x_data = _trimmed(problem, options.trim, notes)
+    reps_data = _replicates(problem, keep, x_data, weight=1.0, prior="model") if jackknife else None
+    cov_data = _jack_cov(reps_data, len(x_data))
+    sigma = math.sqrt(np.mean(problem.residual(x_data, keep, 1.0, "none") ** 2))
+    inflation = 1.0
+    if weight is None:
+        inflation = _inflation(problem, keep, x_data, sigma, cov_data)
+        weight = 1.0 / (max(sigma, 1e-6) * math.sqrt(inflation))
+    x = problem.solve(keep, weight=weight, prior="all", start=x_data)
+    cov = problem.gauss_newton_cov(x, keep, weight, "all")
+    return Outcome(problem=problem, keep=keep, x=x, cov=cov, x_data=x_data, cov_data=cov_data,
+                   replicates_data=reps_data, weight=weight, inflation=inflation, sigma_m=sigma,
+                   notes=tuple(notes))
 
 
-def _trimmed_fit(problem: _Problem, trim: float, notes: list):
-    """Fit, drop the windows far worse than the median, refit (a few rounds)."""
-    keep = list(range(len(problem.blocks)))
-    x = problem.solve(keep)
+def _trimmed(problem: Problem, trim: float, notes: list):
+    """The ride alone: fit, drop the windows far worse than the median, refit (a few rounds)."""
+    keep = list(range(len(problem.windows)))
+    x = problem.solve(keep, prior="model")
     for _ in range(TRIM_ROUNDS):
-        rms = np.array([problem.window_rms(i, x) for i in keep])
+        rms = np.array([problem.window_rms(x, i) for i in keep])
         bad = rms > trim * np.median(rms)
         if not bad.any() or len(keep) - bad.sum() < 2:
             break
         keep = [i for i, b in zip(keep, bad) if not b]
-        x = problem.solve(keep)
-    if len(keep) < len(problem.blocks):
-        notes.append(f"{len(problem.blocks) - len(keep)} of {len(problem.blocks)} windows dropped: "
-                     f"residual RMS above {trim:g} x the median")
+        x = problem.solve(keep, prior="model", start=x)
+    dropped = [i for i in range(len(problem.windows)) if i not in keep]
+    if dropped:
+        where = ", ".join(f"km {problem.steps.path_m[problem.windows[i][0]] / 1000:.1f}" for i in dropped[:8])
+        notes.append(f"{len(dropped)} of {len(problem.windows)} windows dropped (residual RMS above {trim:g} x the "
+                     f"median: braking, drafting, a gust): at {where}{' ...' if len(dropped) > 8 else ''}")
     return keep, x
 
 
-def _jackknife(problem: _Problem, keep) -> np.ndarray:
-    """Leave-one-window-out standard errors (NaN with fewer than 3 windows)."""
+def _replicates(problem: Problem, keep, x, *, weight: float, prior: str):
+    """The values with each group of neighbouring windows left out (None with fewer than 3 windows)."""
     if len(keep) < 3:
-        return np.full(len(problem.names), np.nan)
-    jack = np.array([problem.solve([j for j in keep if j != i]) for i in keep])
-    k = len(keep)
-    return np.sqrt((k - 1) / k * ((jack - jack.mean(axis=0)) ** 2).sum(axis=0))
+        return None
+    groups = np.array_split(np.array(keep), min(len(keep), JACKKNIFE_GROUPS))
+    return np.array([problem.solve([j for j in keep if j not in g], weight=weight, prior=prior, start=x)
+                     for g in groups])
 
 
-def _bound_notes(problem: _Problem, x) -> list[str]:
-    out = []
-    for value, lo, hi, name in zip(x, problem.lower, problem.upper, problem.names):
-        if min(value - lo, hi - value) <= 1e-4 * (hi - lo):
-            out.append(f"{name} = {value:.6g} is at its bound [{lo:g}, {hi:g}]: not determined by this ride")
-    return out
+def _jack_cov(replicates, n: int | None = None) -> np.ndarray:
+    """The delete-a-group jackknife covariance of `replicates` (NaN without them)."""
+    if replicates is None:
+        return np.full((n or 2, n or 2), np.nan)
+    k = len(replicates)
+    d = replicates - replicates.mean(axis=0)
+    return (k - 1) / k * d.T @ d
 
 
-def virtual_elevation(ride, mass_kg: float, cda_m2: float, crr: float, options=None, **fields) -> np.ndarray:
-    """The virtual elevation at each sample for given c_wA, c_r and mass [m].
-
-    Each run of usable steps (`pacing.calibrate.steps`) starts at the
-    recorded elevation of its first sample; NaN at samples no step uses.
-    For plots and checks; `options` as in `fit_cda_crr`.
-    """
-    steps = _steps.prepare(ride, mass_kg, CalibrationOptions.make(options, **fields))
-    z = steps.elevation_m
-    out = np.full(len(z), np.nan)
-    for a, b in steps.runs:
-        dh = (steps.q[a:b] - cda_m2 * steps.aero[a:b]) / mass_kg - steps.ke[a:b] - crr * steps.r[a:b]
-        out[a] = z[a]
-        out[a + 1:b + 1] = z[a] + np.cumsum(dh)
-    return out
+def _inflation(problem: Problem, keep, x, sigma, cov_data) -> float:
+    """How much the jackknife variances exceed the least-squares ones (median over the unknowns, at least 1)."""
+    if not np.isfinite(cov_data).all():
+        return 1.0
+    gn = sigma ** 2 * np.diag(problem.gauss_newton_cov(x, keep, 1.0, "model"))
+    ratio = np.diag(cov_data)[gn > 0] / gn[gn > 0]
+    ratio = ratio[np.isfinite(ratio) & (ratio > 0)]
+    return float(max(1.0, np.median(ratio))) if len(ratio) else 1.0

@@ -13,6 +13,17 @@ from ..errors import InputError
 from ..options import Options, option
 
 SPEED_SOURCES = ("auto", "device", "distance")
+WIND_MODELS = ("none", "constant", "sectors")
+
+#: Rolling coefficient of a tyre class on a smooth hard surface [-]: casing losses as drum tests measure
+#: them (race tyres 0.0025-0.0035, endurance and training tyres 0.004-0.006, wide gravel tyres 0.005-0.008).
+TYRE_CRR = {"race": 0.0030, "training": 0.0045, "gravel": 0.0060}
+#: Factor of the road surface on that value [-]: the "impedance" of roughness, which on rough asphalt and chip
+#: seal doubles the rolling resistance a rider feels.
+SURFACE_FACTOR = {"smooth": 1.0, "road": 1.3, "rough": 1.8, "gravel": 3.0}
+#: Relative standard deviation of the Crr prior [-]: tyre pressure, temperature, wear and the surface within
+#: its class.
+CRR_PRIOR_REL_SD = 0.35
 
 
 @dataclass(frozen=True)
@@ -28,8 +39,29 @@ class CalibrationOptions(Options):
 
     label = "calibration option"
 
-    # -- what is fitted ------------------------------------------------------------
-    fit_mass: bool = option(False, "fit the mass too (what is fitted is mass / power-meter scale; --mass starts it)")
+    # -- what is fitted, and what is known before -------------------------------------
+    wind: str = option("constant", "the wind as unknowns: none, one constant wind, or a constant wind plus a "
+                       "headwind per heading sector", choices=WIND_MODELS)
+    wind_sectors: int = option(8, "heading sectors of --wind sectors", low=2, high=36)
+    wind_sd_ms: float = option(4.0, "prior spread of each component of the constant wind", unit="m/s", low=0.1,
+                               high=30.0, flag="--wind-sd")
+    sector_sd_ms: float = option(1.5, "prior spread of each sector's headwind about the constant wind", unit="m/s",
+                                 low=0.1, high=10.0, flag="--sector-sd")
+    max_wind_ms: float = option(15.0, "bound on each wind component of the fit", unit="m/s", low=1.0, high=30.0,
+                                flag="")
+    tyre: str = option("race", "tyre class for the Crr prior (race, training, gravel)", choices=tuple(TYRE_CRR))
+    surface: str = option("road", "road surface for the Crr prior (smooth, road, rough, gravel)",
+                          choices=tuple(SURFACE_FACTOR))
+    crr_prior: bool = option(True, "use the Crr prior of --tyre and --surface (--no-crr-prior: the ride alone)")
+    mass_sd_kg: float = option(2.0, "uncertainty of the given mass (rider, bicycle, kit, bottles)", unit="kg",
+                               low=0, high=50, flag="--mass-sd")
+    power_scale_sd: float = option(0.03, "uncertainty of the power meter's scale (and of the efficiency)",
+                                   unit="-", low=0, high=0.5, flag="--power-scale-sd")
+    fit_mass: bool = option(False, "fit the mass freely, without the prior of --mass, --mass-sd and "
+                            "--power-scale-sd (what is fitted is mass / power-meter scale)")
+    holdout: bool = option(True, "check the fit: fit each half of the ride, predict the other (a replay)")
+    max_correlation: float = option(0.9, "parameters whose estimates correlate more are called confounded",
+                                    unit="-", low=0.5, high=0.999, flag="")
     window_m: float = option(1000.0, "windows of the ride, each with its own elevation offset", unit="m",
                              low=50.0, high=100_000.0, flag="--window")
     trim: float = option(3.0, "windows whose residual RMS exceeds this many times the median are dropped "
@@ -76,6 +108,23 @@ class CalibrationOptions(Options):
             if not getattr(self, low) < getattr(self, high):
                 raise InputError(f"calibration option {low} = {getattr(self, low):g} must be below "
                                  f"{high} = {getattr(self, high):g}")
+
+    def crr_prior_mean_sd(self) -> tuple[float, float] | None:
+        """Mean and standard deviation of the Crr prior, None without one."""
+        if not self.crr_prior:
+            return None
+        mean = TYRE_CRR[self.tyre] * SURFACE_FACTOR[self.surface]
+        return mean, CRR_PRIOR_REL_SD * mean
+
+    def mass_prior_sd(self, mass_kg: float) -> float | None:
+        """Standard deviation of the prior on mass / (eta k) [kg] about the given mass; None when fitted freely.
+
+        The mass and the power meter's scale enter the balance only as
+        their ratio, so their uncertainties add (in quadrature) into one.
+        """
+        if self.fit_mass:
+            return None
+        return float(mass_kg * ((self.mass_sd_kg / mass_kg) ** 2 + self.power_scale_sd ** 2) ** 0.5)
 
     @property
     def cda_bounds(self) -> tuple[float, float]:

@@ -9,14 +9,16 @@ a *run* of steps; `windows` cuts the runs into windows of about
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
-
 import numpy as np
 
 from ..errors import InputError
+from ..ride import as_ride, path_m, ride_name
 from .options import CalibrationOptions
 
+#: Baseline of the direction of travel of a step [m]: GPS positions 1 s apart are too noisy for it.
+HEADING_BASE_M = 20.0
 #: The step filters in the order they are applied (the label each left-out step is counted under).
 FILTERS = ("missing value", "pause or gap", "slow", "power spike", "coasting", "acceleration", "elevation spike")
 
@@ -45,6 +47,14 @@ class Steps:
         The filter that left each step out (`FILTERS`), "" where used.
     runs : list of (int, int)
         Runs of used steps: first step, one past the last.
+    v, dt : numpy.ndarray
+        The step's mean speed [m/s] and duration [s].
+    heading_rad : numpy.ndarray or None
+        Direction of travel of each step [rad, clockwise from north], from
+        the positions over `HEADING_BASE_M`; None for a ride without
+        positions (then no wind can be fitted).
+    path_m : numpy.ndarray
+        Distance along the recorded path at each sample [m] (`pacing.ride.path_m`).
     notes : tuple of str
         What was filtered, how the speed was taken.
     """
@@ -59,28 +69,24 @@ class Steps:
     good: np.ndarray
     reason: np.ndarray
     runs: list
+    v: np.ndarray
+    dt: np.ndarray
+    heading_rad: np.ndarray | None
+    path_m: np.ndarray
     notes: tuple = field(default=())
 
-
-def ride_name(ride) -> str:
-    attrs = getattr(ride, "attrs", None) or {}
-    return str(attrs.get("source", "ride"))
-
-
-def load(ride):
-    """`ride` as a table of samples: a DataFrame is kept, a path is read (`pacing.ride.read_ride`)."""
-    if isinstance(ride, (str, Path)):
-        from ..ride import read_ride
-
-        return read_ride(ride)
-    return ride
+    def restrict(self, lo_m: float, hi_m: float) -> "Steps":
+        """The same steps with only those between `lo_m` and `hi_m` along the path used (a half of the ride)."""
+        inside = (self.path_m[:-1] >= lo_m) & (self.path_m[1:] <= hi_m)
+        good = self.good & inside
+        return dataclasses.replace(self, good=good, runs=_runs_of(good))
 
 
 def prepare(ride, mass_kg: float, options: CalibrationOptions) -> Steps:
     """The `Steps` of `ride` (a table as from `pacing.ride.read_ride`, or a file)."""
     from ..validate import check_number
 
-    ride = load(ride)
+    ride = as_ride(ride)
     check_number(mass_kg, "mass_kg", low=0, low_open=True, high=1000, unit="kg")
     name = ride_name(ride)
     t, dist, z, power, speed_rec = _columns(ride, name)
@@ -104,10 +110,33 @@ def prepare(ride, mass_kg: float, options: CalibrationOptions) -> Steps:
             notes.append(f"recorded speed scaled by {factor:.4f} to cover the recorded distance")
     q, aero, ke, r, rho = _energy_columns(t, z, power, v, vbar, options)
     q[~good], aero[~good], ke[~good], r[~good] = 0.0, 0.0, 0.0, 0.0
-    edges = np.diff(np.concatenate([[0], good.astype(int), [0]]))
-    runs = list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+    path = path_m(ride)
     return Steps(name=name, q=q, aero=aero, ke=ke, r=r, rho=rho, elevation_m=z, good=good, reason=reason,
-                 runs=runs, notes=tuple(notes))
+                 runs=_runs_of(good), v=np.where(good, vbar, 0.0), dt=dt, heading_rad=_headings(ride, path),
+                 path_m=path, notes=tuple(notes))
+
+
+def _runs_of(good) -> list[tuple[int, int]]:
+    edges = np.diff(np.concatenate([[0], good.astype(int), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def _headings(ride, path) -> np.ndarray | None:
+    """Direction of travel of each step from the positions `HEADING_BASE_M` apart about its middle."""
+    if not {"lat_deg", "lon_deg"} <= set(getattr(ride, "columns", ())):
+        return None
+    lat, lon = np.asarray(ride["lat_deg"], dtype=float), np.asarray(ride["lon_deg"], dtype=float)
+    if not (np.isfinite(lat).all() and np.isfinite(lon).all()) or path[-1] <= 0:
+        return None
+    from ..geodesy import local_east_north
+
+    x, y = local_east_north(lat, lon)
+    s, first = np.unique(path, return_index=True)
+    mid = 0.5 * (path[1:] + path[:-1])
+    half = 0.5 * HEADING_BASE_M
+    dx = np.interp(mid + half, s, x[first]) - np.interp(mid - half, s, x[first])
+    dy = np.interp(mid + half, s, y[first]) - np.interp(mid - half, s, y[first])
+    return np.mod(np.arctan2(dx, dy), 2 * np.pi)
 
 
 # -- the pieces of prepare -----------------------------------------------------------

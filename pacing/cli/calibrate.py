@@ -1,6 +1,7 @@
-"""``pacing calibrate``: CdA and Crr from a recorded ride with power (`pacing.calibrate`).
+"""``pacing calibrate``: CdA, Crr, mass / power scale and wind from a recorded ride with power.
 
-Every flag but ``--mass`` is a field of `pacing.calibrate.CalibrationOptions`.
+Every flag but ``--mass`` and the output flags is a field of
+`pacing.calibrate.CalibrationOptions`.
 """
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ from .args import add_options, print_json, read_options
 
 
 def register(sub) -> None:
-    p = sub.add_parser("calibrate", help="fit CdA and Crr to a recorded ride with power (virtual elevation)")
+    p = sub.add_parser("calibrate", help="fit CdA, Crr, mass / power scale and wind to a recorded ride with power "
+                                         "(virtual elevation), with its held-out check")
     p.add_argument("ride", help="GPX, TCX or FIT ride with time stamps and power, optionally .gz")
     p.add_argument("--mass", type=float, required=True, metavar="KG", help="total mass of rider and bicycle [kg]")
     add_options(p.add_argument_group("calibration (pacing.calibrate.CalibrationOptions)"), CalibrationOptions,
@@ -27,7 +29,7 @@ def cmd_calibrate(args) -> int:
     ride = read_ride(args.ride)
     fit = fit_cda_crr(ride, args.mass, options)
     if args.json:
-        print_json({"ride": ride.attrs["name"], **fit.summary()})
+        print_json({"ride_file": ride.attrs["name"], **fit.summary()})
     else:
-        print(fit.to_text(ride.attrs["name"]))
+        print(fit.to_text())
     return 0
