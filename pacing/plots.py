@@ -20,6 +20,13 @@ function                   figure
                            with shared axes
 `plot_elevation_power`     the elevation profile filled in the colour of
                            the planned power, with a colour bar
+`plot_profile`             a rider profile: the mean-maximal power of the
+                           rides, the critical-power curves fitted to it,
+                           their spread and the efforts they rest on
+`plot_replay`              a replayed ride: predicted against recorded
+                           time per km, and the error along the ride
+`plot_review`              a ride against its plan: power and time gained
+                           or lost per section, and the exertion
 =========================  ==============================================
 
 `save_figures` writes them all as PNG (and SVG), each file atomically.
@@ -287,6 +294,45 @@ def plot_elevation_power(result: Result) -> "Figure":  # noqa: F821
     bar = fig.colorbar(poly, ax=ax, pad=0.01)
     bar.set_label(f"planned power [W] (white: critical power {cp:g} W)")
     ax.set_title(_title(result), fontsize=10)
+    return fig
+
+
+# -- rides: profile, replay, review ---------------------------------------------
+def plot_profile(profile) -> "Figure":  # noqa: F821
+    """The MMP of the rides (log duration), the three-parameter curve with the band of its
+    leave-one-effort-out refits, the contacts, and W'bal's two-parameter curve over its range."""
+    from .profile import _cp2_curve, cp3_power
+
+    fig = _figure((8.0, 4.8))
+    ax = fig.add_subplot()
+    mmp = profile.mmp
+    d = np.geomspace(max(1.0, mmp.duration_s.min()), mmp.duration_s.max(), 300)
+    ax.plot(mmp.duration_s, mmp.power_w, "o", ms=3, color="0.35", label="mean-maximal power of the rides")
+    f = profile.cp3
+    if f.refits:
+        curves = np.array([cp3_power(d, *r) for r in f.refits])
+        ax.fill_between(d, curves.min(axis=0), curves.max(axis=0), color="tab:blue", alpha=0.2, lw=0,
+                        label="refits with one effort left out")
+    p0, a, pm = f.values
+    ax.plot(d, cp3_power(d, *f.values), color="tab:blue", lw=1.6,
+            label=f"3-parameter: P0 {p0:.0f} W, A {a / 1000:.1f} kJ, Pm {pm:.0f} W")
+    touch = mmp[mmp.duration_s.isin(f.contacts)]
+    ax.plot(touch.duration_s, touch.power_w, "o", ms=7, mfc="none", mec="tab:red", mew=1.4,
+            label="all-out efforts the curve touches")
+    if profile.cp2 is not None:
+        c = profile.cp2
+        d2 = np.geomspace(c.durations[0], c.durations[-1], 100)
+        ax.plot(d2, _cp2_curve(d2, *c.values), "--", color="tab:orange", lw=1.4,
+                label=f"W'bal 2-parameter: CP {c.values[0]:.0f} W, W' {c.values[1] / 1000:.1f} kJ")
+    ax.axhline(p0, color="tab:blue", ls=":", lw=0.8)
+    ax.set_xscale("log")
+    ticks = [t for t in (5, 10, 30, 60, 120, 300, 600, 1200, 3600, 7200) if d[0] <= t <= d[-1]]
+    ax.set_xticks(ticks, [f"{t} s" if t < 60 else f"{t // 60} min" for t in ticks])
+    ax.set_xlabel("duration")
+    ax.set_ylabel("power [W]")
+    ax.set_title(f"Rider profile from {', '.join(profile.rides)}", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
     return fig
 
 

@@ -26,6 +26,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -103,6 +104,23 @@ class Rider(Options):
     def from_dict(cls, data: dict, source: str = "rider", base_dir: Path | None = None) -> "Rider":
         """Build from a mapping of field names; ``preset`` or ``file`` names the rider to start from."""
         return resolve_rider(dict(data), base_dir=base_dir, where=source)
+
+    def to_toml(self, header: str = "", comments: dict | None = None) -> str:
+        """The rider as a TOML file `from_toml` reads back: every field, each with its unit and a comment.
+
+        `header` goes first as comment lines; `comments` adds a note after
+        a field's value (where it came from, its uncertainty).
+        """
+        comments = comments or {}
+        lines = [f"# {line}".rstrip() for line in header.splitlines()] if header else []
+        specs = self.specs()
+        for name, spec in specs.items():
+            value = getattr(self, name)
+            text = json.dumps(value) if isinstance(value, str) else repr(float(value))  # a TOML basic string
+            note = comments.get(name) or spec.help
+            unit = f" [{spec.unit}]" if spec.unit and spec.unit != "-" else (" [-]" if spec.unit == "-" else "")
+            lines.append(f"{name} = {text}".ljust(23) + f" # {note}{unit}")
+        return "\n".join(lines) + "\n"
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Rider":

@@ -1,4 +1,4 @@
-"""Command line: ``pacing simulate|solve|compare|demo|serve|batch|calibrate ...``.
+"""Command line: ``pacing simulate|solve|compare|demo|serve|batch|calibrate|profile|replay|review ...``.
 
 A thin front end over the library layer (`pacing.run` and the modules it
 calls): each command parses its flags (derived from the option dataclasses,
@@ -15,10 +15,10 @@ import sys
 
 from .. import __version__
 from ..errors import PacingError, SolveError
-from . import batch, calibrate, demo, serve, solve
+from . import batch, calibrate, demo, profile, serve, solve
 
 #: The command modules, in the order ``--help`` lists them.
-COMMANDS = (solve, demo, serve, batch, calibrate)
+COMMANDS = (solve, demo, serve, batch, calibrate, profile)
 
 
 def get_parser() -> argparse.ArgumentParser:
