@@ -336,6 +336,71 @@ def plot_profile(profile) -> "Figure":  # noqa: F821
     return fig
 
 
+def plot_review(review, elevation=None) -> "Figure":  # noqa: F821
+    """A ride against its plan: planned and ridden power per section, the time gained or lost per section
+    and in total, and the exertion along the ride beside the plan's (`pacing.review`)."""
+    table, along = review.table, review.along
+    edges = np.append(table.start_km.to_numpy(), table.end_km.iloc[-1])
+    fig = _figure((9.0, 7.2))
+    ax_p, ax_t, ax_e = fig.subplots(3, 1, sharex=True, height_ratios=(1.2, 1.0, 1.0))
+    ax_p.stairs(table.planned_power_w, edges, color="tab:blue", lw=1.4, baseline=None, label="planned")
+    ax_p.stairs(table.ridden_power_w, edges, color="tab:orange", lw=1.4, baseline=None, label="ridden")
+    ax_p.set_ylabel("power [W]")
+    ax_p.set_ylim(0, 1.15 * max(table.planned_power_w.max(), table.ridden_power_w.max()) + 1)
+    ax_p.grid(True, alpha=0.3)
+    ax_p.legend(fontsize=8, loc="upper right")
+    ax_p.set_title(f"{review.ride} against {review.plan}: where was time lost?", fontsize=10)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    colours = np.where(table.gained_s >= 0, "tab:green", "tab:red")
+    ax_t.bar(mid, table.gained_s, width=0.9 * np.diff(edges), color=colours, alpha=0.75)
+    ax_t.axhline(0, color="k", lw=0.6)
+    ax_t.set_ylabel("gained per\nsection [s]")
+    ax_t.grid(True, alpha=0.3)
+    cum = ax_t.twinx()
+    cum.plot(edges, np.concatenate([[0.0], table.cumulative_gained_s]), color="0.2", lw=1.2)
+    cum.set_ylabel("gained in\ntotal [s]")
+    for r in review.losses().itertuples():
+        ax_t.annotate(f"{-r.gained_s:.0f} s", xy=(0.5 * (r.start_km + r.end_km), r.gained_s), ha="center",
+                      va="top", fontsize=7, color="tab:red")
+    ax_e.plot(along.km, along.exertion, color="tab:orange", lw=1.0, label=f"ridden ({review.fatigue})")
+    ax_e.plot(edges, np.concatenate([[0.0], table.planned_exertion_end]), "o-", color="tab:blue", ms=3, lw=1.0,
+              label="planned (section ends)")
+    ax_e.axhline(1.0, color="tab:red", ls="--", lw=0.8)
+    ax_e.set_ylabel("exertion E [-]")
+    ax_e.set_xlabel("distance [km]")
+    ax_e.set_ylim(-0.03, max(1.18, float(along.exertion.max()) * 1.05))
+    ax_e.grid(True, alpha=0.3)
+    ax_e.legend(fontsize=8, loc="upper left")
+    ax_e.set_xlim(edges[0], edges[-1])
+    return fig
+
+
+def plot_replay(replay) -> "Figure":  # noqa: F821
+    """A replayed ride: recorded and predicted speed per km, and the per-km error (`pacing.replay`)."""
+    km = replay.km
+    edges = np.append(km.start_km.to_numpy(), km.end_km.iloc[-1])
+    fig = _figure((9.0, 5.6))
+    ax_v, ax_e = fig.subplots(2, 1, sharex=True)
+    ax_v.stairs(km.recorded_speed_kmh, edges, color="0.3", lw=1.4, baseline=None, label="recorded")
+    ax_v.stairs(km.predicted_speed_kmh, edges, color="tab:blue", lw=1.4, baseline=None,
+                label=f"predicted ({replay.model}, rider {replay.rider})")
+    ax_v.set_ylabel("speed [km/h]")
+    ax_v.set_ylim(0, None)
+    ax_v.grid(True, alpha=0.3)
+    ax_v.legend(fontsize=8)
+    ax_v.set_title(f"Replay of {replay.name}: {replay.error_pct:+.1f} % in total, per-km mean absolute error "
+                   f"{replay.km_mae_pct:.1f} %", fontsize=10)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    ax_e.bar(mid, km.error_pct, width=0.9 * np.diff(edges),
+             color=np.where(km.error_pct < 0, "tab:blue", "tab:orange"), alpha=0.75)
+    ax_e.axhline(0, color="k", lw=0.6)
+    ax_e.set_ylabel("time error [%]\n(- : model too fast)")
+    ax_e.set_xlabel("distance along the ride [km]")
+    ax_e.grid(True, alpha=0.3)
+    ax_e.set_xlim(edges[0], edges[-1])
+    return fig
+
+
 # -- writing ------------------------------------------------------------------
 def figure_bytes(fig, fmt: str = "png") -> bytes:
     """Render `fig` to PNG or SVG bytes (nothing touches the disk)."""
