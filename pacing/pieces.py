@@ -259,7 +259,17 @@ def _moving_steps(track, opts) -> np.ndarray:
     lo, hi = np.maximum(mid - half, t[0]), np.minimum(mid + half, t[-1])
     with np.errstate(invalid="ignore", divide="ignore"):
         speed = np.where(hi > lo, (np.interp(hi, t, s) - np.interp(lo, t, s)) / (hi - lo), 0.0)
-    return (dt > 0) & (speed >= opts.stop_speed_ms) & (dt <= opts.max_gap_s)
+        step_speed = np.where(dt > 0, np.diff(s) / dt, 0.0)
+    moving = (dt > 0) & (speed >= opts.stop_speed_ms) & (dt <= opts.max_gap_s)
+    # the window blurs a stop's edges: standing steps at the ends of a run belong to the stop
+    for a, b in _runs(moving):
+        while a < b and step_speed[a] < opts.stop_speed_ms:
+            moving[a] = False
+            a += 1
+        while b > a and step_speed[b - 1] < opts.stop_speed_ms:
+            moving[b - 1] = False
+            b -= 1
+    return moving
 
 
 def _runs(moving) -> list[tuple[int, int]]:

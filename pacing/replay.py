@@ -154,6 +154,10 @@ def replay(ride, rider, model=None, *, options: PieceOptions | dict | None = Non
     model = Model() if model is None else model
     pieces = ride if isinstance(ride, RidePieces) else cut_ride(ride, options, course_options, span_m=span_m)
     notes = list(pieces.notes)
+    if not model.inertia:
+        notes.append("the model has no inertia: each segment is ridden at the steady speed of its power, so coasting "
+                     "and short dips of power cost far more time than on a bicycle; --model realistic (or "
+                     "--inertia) rides them with momentum")
     rider_run = _rider_for(pieces, rider, notes)
     rows = []
     for k, piece in enumerate(pieces.pieces):

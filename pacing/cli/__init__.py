@@ -15,10 +15,10 @@ import sys
 
 from .. import __version__
 from ..errors import PacingError, SolveError
-from . import batch, calibrate, demo, profile, review, serve, solve
+from . import batch, calibrate, demo, profile, replay, review, serve, solve
 
 #: The command modules, in the order ``--help`` lists them.
-COMMANDS = (solve, demo, serve, batch, calibrate, profile, review)
+COMMANDS = (solve, demo, serve, batch, calibrate, replay, profile, review)
 
 
 def get_parser() -> argparse.ArgumentParser:

@@ -120,10 +120,11 @@ def load_course(args, positional: str = "track"):
 
 
 # -- the model ------------------------------------------------------------------
-def add_model_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("model: the physics (default: the report's; --model realistic switches every "
-                             "extension on; the flags below change the preset)")
-    g.add_argument("--model", "--preset", dest="model_preset", default="report", choices=list(MODEL_PRESETS),
+def add_model_args(p: argparse.ArgumentParser, default: str = "report") -> None:
+    what = ("the report's; --model realistic switches every extension on" if default == "report"
+            else f"{default}; --model report for the report's steady model")
+    g = p.add_argument_group(f"model: the physics (default: {what}; the flags below change the preset)")
+    g.add_argument("--model", "--preset", dest="model_preset", default=default, choices=list(MODEL_PRESETS),
                    help="model preset (--preset is the old name)")
     add_options(g, Model, group_name="model", show_defaults=False)
     g.add_argument("--wind", metavar="SPEED@FROM",
