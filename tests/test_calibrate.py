@@ -363,6 +363,26 @@ def test_cli_calibrate(tmp_path, short_ride, capsys):
     assert data["estimates"]["mass_kg"]["prior_sd"] is None
 
 
+def test_cli_calibrate_writes_the_rider(tmp_path, clean_ride, capsys):
+    import tomllib
+
+    path = tmp_path / "ride.tcx"
+    path.write_text(ride_tcx(clean_ride.iloc[:2400]))
+    out = tmp_path / "cal"
+    assert main(["calibrate", str(path), "--mass", str(MASS), "--wind", "none", "--no-holdout", "--out", str(out),
+                 "--name", "me"]) == 0
+    assert "wrote rider.toml, calibration.json" in capsys.readouterr().out
+    text = (out / "rider.toml").read_text()
+    rider = tomllib.loads(text)  # read back by an independent decoder
+    assert rider["name"] == "me" and rider["cda_m2"] == pytest.approx(CDA, rel=0.01)
+    assert rider["crr"] == pytest.approx(CRR, rel=0.02) and rider["cp_w"] == 250.0
+    assert "--wind none --no-holdout" in text
+    data = json.loads((out / "calibration.json").read_text())
+    assert data["cda_m2"] == pytest.approx(rider["cda_m2"], abs=1e-4)
+    assert main(["replay", str(path), "--rider", str(out / "rider.toml"), "--json"]) == 0
+    assert abs(json.loads(capsys.readouterr().out)["error_pct"]) < 1.0
+
+
 def test_cli_calibrate_bad_file(tmp_path, short_ride, capsys):
     path = tmp_path / "nopower.tcx"
     path.write_text(ride_tcx(short_ride.iloc[:50], power=False))

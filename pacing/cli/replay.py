@@ -90,8 +90,9 @@ def replay_text(r) -> str:
         kinds = {}
         for c in cuts:
             kinds.setdefault(c.kind, []).append(c)
+        what = {"stop": "stop", "gap": "gap (lost signal)", "short": "short piece"}
         lines.append("cut out     " + "; ".join(
-            f"{len(v)} {k}{'s' if len(v) > 1 else ''} ({sum(c.duration_s for c in v):.0f} s, "
+            f"{len(v)} x {what.get(k, k)} ({sum(c.duration_s for c in v):.0f} s, "
             f"{sum(c.end_m - c.start_m for c in v):.0f} m)" for k, v in kinds.items()))
         for c in cuts:
             if c.step_removed and abs(c.elevation_step_m) >= 1.0 or c.duration_s >= 120:
