@@ -388,7 +388,7 @@ def plot_replay(replay) -> "Figure":  # noqa: F821
     ax_v.set_ylim(0, None)
     ax_v.grid(True, alpha=0.3)
     ax_v.legend(fontsize=8)
-    ax_v.set_title(f"Replay of {replay.name}: {replay.error_pct:+.1f} % in total, per-km mean absolute error "
+    ax_v.set_title(f"Replay of {Path(replay.name).name}: {replay.error_pct:+.1f} % in total, per-km mean absolute error "
                    f"{replay.km_mae_pct:.1f} %", fontsize=10)
     mid = 0.5 * (edges[1:] + edges[:-1])
     ax_e.bar(mid, km.error_pct, width=0.9 * np.diff(edges),

@@ -197,7 +197,7 @@ def test_constant_speed_on_the_flat_is_confounded():
     v = fit.drag_speed_kmh / 3.6
     true = 0.5 * fit.rho_kg_m3 * CDA * v ** 2 + CRR * MASS * 9.81
     assert fit.drag_force_n == pytest.approx(true, rel=0.01)
-    assert any(w.startswith("mass / power scale rests on its prior") for w in fit.warnings)
+    assert any(w.startswith("mass / power scale rests on the priors") for w in fit.warnings)
 
 
 def test_a_power_meter_reading_high_is_named():

@@ -149,8 +149,9 @@ def _priors_decide(estimates, outcome) -> list[str]:
             continue
         if not math.isfinite(est.data_se) or est.data_se > est.prior_sd:
             alone = f"+- {est.data_se:.2g}" if math.isfinite(est.data_se) else "not at all"
-            out.append(f"{label(name)} rests on its prior ({est.prior_mean:.4g} +- {est.prior_sd:.2g}): the ride "
-                       f"alone determines it {alone}, less well; the fit gives {est.value:.4g} +- {est.se:.2g}")
+            out.append(f"{label(name)} rests on the priors: the ride alone determines it {alone}, less well than its "
+                       f"prior ({est.prior_mean:.4g} +- {est.prior_sd:.2g}); the fit gives {est.value:.4g} +- "
+                       f"{est.se:.2g}, with the other unknowns' priors")
     if "wind_east_ms" in estimates:
         east, north = estimates["wind_east_ms"], estimates["wind_north_ms"]
         spread = max(east.data_se, north.data_se)
