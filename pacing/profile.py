@@ -14,8 +14,9 @@ above every MMP point between `min_duration_s` and `max_duration_s`: it
 minimises the mean relative gap ``(P(d) - MMP(d)) / MMP(d)`` over the
 durations (log-spaced, so every decade of duration counts alike) subject
 to ``P(d) >= MMP(d)``.  For a fixed tau the curve is linear in P0 and A, so
-that is a linear program in two unknowns (scipy's HiGHS); tau is found by
-a search over its logarithm.  The curve touches the MMP where the rider
+that is a linear program in two unknowns, solved exactly at the vertices of
+its feasible polygon (`_envelope_lp`); tau is found by a search over its
+logarithm.  The curve touches the MMP where the rider
 was all out (the *contacts*); with maximal efforts of three or more
 durations it is the rider's curve exactly.
 
@@ -160,17 +161,44 @@ def mean_maximal_power(rides, durations, max_gap_s: float = 10.0) -> pd.DataFram
 
 # -- envelope fits -------------------------------------------------------------------------
 def _envelope_lp(d, mmp, tau):
-    """The lowest ``P0 + A / (d + tau)`` above every (d, mmp): (P0, A, mean relative gap), or None."""
-    from scipy.optimize import linprog
+    """The lowest ``P0 + A / (d + tau)`` above every (d, mmp): (P0, A, mean relative gap), or None.
 
+    A linear program in two unknowns: minimise ``sum (P0 + A g_j) / M_j``
+    subject to ``P0 + A g_j >= M_j``, ``P0, A >= 0`` (g_j = 1 / (d_j + tau)).
+    For a given A the lowest feasible P0 is ``max(0, max_j (M_j - A g_j))``,
+    the upper envelope of the constraint lines, so the objective is convex
+    and piecewise linear in A, least at a corner of that envelope (or at
+    A = 0, or where the envelope reaches 0).  The corners come from the
+    monotone convex-hull scan over the lines; evaluating the objective there
+    is exact.
+    """
     g = 1.0 / (d + tau)
-    cost = [np.sum(1.0 / mmp), np.sum(g / mmp)]
-    res = linprog(cost, A_ub=-np.column_stack([np.ones_like(g), g]), b_ub=-mmp, bounds=[(0, None), (0, None)],
-                  method="highs")
-    if res.status != 0:
-        return None
-    p0, a = res.x
-    return float(p0), float(a), float(np.mean((p0 + a * g - mmp) / mmp))
+    c0, c1 = np.sum(1.0 / mmp), np.sum(g / mmp)
+    candidates = np.concatenate([[0.0], _envelope_corners(mmp, g), [np.max(mmp / g)]])
+    candidates = candidates[np.isfinite(candidates) & (candidates >= 0)]
+    p0 = np.maximum(0.0, np.max(mmp[None, :] - candidates[:, None] * g[None, :], axis=1))
+    k = int(np.argmin(c0 * p0 + c1 * candidates))
+    a = float(candidates[k])
+    return float(p0[k]), a, float(np.mean((p0[k] + a * g - mmp) / mmp))
+
+
+def _envelope_corners(m, g) -> np.ndarray:
+    """Abscissae where the upper envelope of the lines ``m_j - g_j A`` changes line."""
+    order = np.argsort(-g, kind="stable")  # slopes -g increasing
+    hull: list[int] = []
+
+    def cross(i, j):
+        return (m[i] - m[j]) / (g[i] - g[j])
+
+    for j in order:
+        if hull and g[hull[-1]] == g[j]:
+            if m[j] <= m[hull[-1]]:
+                continue
+            hull.pop()
+        while len(hull) >= 2 and cross(hull[-2], j) <= cross(hull[-2], hull[-1]):
+            hull.pop()
+        hull.append(int(j))
+    return np.array([cross(a, b) for a, b in zip(hull[:-1], hull[1:])], dtype=float)
 
 
 def fit_cp3(d, mmp) -> tuple[float, float, float]:

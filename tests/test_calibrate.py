@@ -407,7 +407,9 @@ REAL = ["austin-flat-45km-power.tcx", "bogus-basin-climb-power-hr.tcx", "stuttga
 
 @pytest.fixture(scope="module")
 def real_fits():
-    return {name: fit_cda_crr(read_ride(shared_real(name)), 83.0, mass_sd_kg=10.0) for name in REAL}
+    # the held-out check only where a test reads it (it replays the ride three times)
+    return {name: fit_cda_crr(read_ride(shared_real(name)), 83.0, mass_sd_kg=10.0, holdout=not name.startswith("slov"))
+            for name in REAL}
 
 
 @pytest.mark.slow

@@ -293,3 +293,32 @@ def test_installed_wheel_runs_the_demo_outside_the_repo(tmp_path):
     assert out.returncode == 0, out.stderr
     assert (empty / "demo-out" / "nlp" / "plan.csv").is_file()
     assert "1:29:10" in out.stdout
+
+
+def test_the_ride_commands_options_are_fields_with_their_units():
+    """calibrate, replay, profile, review (issue 17): every option a field that validates itself and round-trips,
+    and every flag of theirs derived from one, saying its unit."""
+    from pacing.calibrate import CalibrationOptions
+    from pacing.pieces import PieceOptions
+    from pacing.profile import ProfileOptions
+    from pacing.review import ReviewOptions
+
+    commands = {"calibrate": [CalibrationOptions], "replay": [PieceOptions, pacing.cleaning.CourseOptions, Model],
+                "profile": [ProfileOptions], "review": [ReviewOptions]}
+    sub = get_parser()._subparsers._group_actions[0].choices
+    for command, classes in commands.items():
+        parser = sub[command]
+        for cls in classes:
+            default = cls()
+            assert cls.from_mapping(default.to_dict()) == default
+            for name, spec in cls.specs().items():
+                if spec.kind in ("float", "int") and spec.high is not None:
+                    with pytest.raises(InputError, match=name):
+                        dataclasses.replace(default, **{name: spec.high * 10 + 1})
+                flag = flag_of(name, spec)
+                if not flag:
+                    continue
+                action = next(a for a in parser._actions if flag in a.option_strings)
+                unit = spec.cli_unit or spec.unit
+                if unit and unit != "-":
+                    assert f"[{unit}]" in action.help.replace("%%", "%"), (command, flag, action.help)

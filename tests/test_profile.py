@@ -86,6 +86,26 @@ def test_wbal_two_parameter_fit_is_the_long_limit():
     assert len(profile.cp2.contacts) >= 2
 
 
+def test_the_envelope_program_against_highs():
+    # the vertex scan of pacing.profile._envelope_lp against scipy's HiGHS on
+    # the same linear program, random MMP-like data and taus from 0 to 300 s
+    from scipy.optimize import linprog
+
+    from pacing.profile import _envelope_lp
+
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        d = np.sort(rng.choice(np.arange(5, 3000), size=30, replace=False)).astype(float)
+        m = 250 + 15000 / (d + 20) * rng.uniform(0.7, 1.0, size=30)
+        tau = float(rng.choice([0.0, 1.0, 20.0, 300.0]))
+        g = 1.0 / (d + tau)
+        ref = linprog([np.sum(1 / m), np.sum(g / m)], A_ub=-np.column_stack([np.ones_like(g), g]), b_ub=-m,
+                      bounds=[(0, None), (0, None)], method="highs")
+        p0, a, _ = _envelope_lp(d, m, tau)
+        assert ref.fun == pytest.approx(np.sum(1 / m) * p0 + np.sum(g / m) * a, rel=1e-9)
+        assert (p0 + a * g >= m * (1 - 1e-12)).all()
+
+
 def test_mean_maximal_power_against_brute_force():
     rng = np.random.default_rng(5)
     p = rng.uniform(0, 600, 400)
