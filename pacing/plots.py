@@ -20,6 +20,13 @@ function                   figure
                            with shared axes
 `plot_elevation_power`     the elevation profile filled in the colour of
                            the planned power, with a colour bar
+`plot_profile`             a rider profile: the mean-maximal power of the
+                           rides, the critical-power curves fitted to it,
+                           their spread and the efforts they rest on
+`plot_replay`              a replayed ride: predicted against recorded
+                           time per km, and the error along the ride
+`plot_review`              a ride against its plan: power and time gained
+                           or lost per section, and the exertion
 =========================  ==============================================
 
 `save_figures` writes them all as PNG (and SVG), each file atomically.
@@ -325,6 +332,110 @@ def plot_gain_kept(curve, chosen=None) -> "Figure":  # noqa: F821
     ax.set_ylim(min(0.0, float(curve["kept_pct"].min()) - 5) if len(curve) else 0, 105)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
+    return fig
+
+
+# -- rides: profile, replay, review ---------------------------------------------
+def plot_profile(profile) -> "Figure":  # noqa: F821
+    """The MMP of the rides (log duration), the three-parameter curve with the band of its
+    leave-one-effort-out refits, the contacts, and W'bal's two-parameter curve over its range."""
+    from .profile import _cp2_curve, cp3_power
+
+    fig = _figure((8.0, 4.8))
+    ax = fig.add_subplot()
+    mmp = profile.mmp
+    d = np.geomspace(max(1.0, mmp.duration_s.min()), mmp.duration_s.max(), 300)
+    ax.plot(mmp.duration_s, mmp.power_w, "o", ms=3, color="0.35", label="mean-maximal power of the rides")
+    f = profile.cp3
+    if f.refits:
+        curves = np.array([cp3_power(d, *r) for r in f.refits])
+        ax.fill_between(d, curves.min(axis=0), curves.max(axis=0), color="tab:blue", alpha=0.2, lw=0,
+                        label="refits with one effort left out")
+    p0, a, pm = f.values
+    ax.plot(d, cp3_power(d, *f.values), color="tab:blue", lw=1.6,
+            label=f"3-parameter: P0 {p0:.0f} W, A {a / 1000:.1f} kJ, Pm {pm:.0f} W")
+    touch = mmp[mmp.duration_s.isin(f.contacts)]
+    ax.plot(touch.duration_s, touch.power_w, "o", ms=7, mfc="none", mec="tab:red", mew=1.4,
+            label="all-out efforts the curve touches")
+    if profile.cp2 is not None:
+        c = profile.cp2
+        d2 = np.geomspace(c.durations[0], c.durations[-1], 100)
+        ax.plot(d2, _cp2_curve(d2, *c.values), "--", color="tab:orange", lw=1.4,
+                label=f"W'bal 2-parameter: CP {c.values[0]:.0f} W, W' {c.values[1] / 1000:.1f} kJ")
+    ax.axhline(p0, color="tab:blue", ls=":", lw=0.8)
+    ax.set_xscale("log")
+    ticks = [t for t in (5, 10, 30, 60, 120, 300, 600, 1200, 3600, 7200) if d[0] <= t <= d[-1]]
+    ax.set_xticks(ticks, [f"{t} s" if t < 60 else f"{t // 60} min" for t in ticks])
+    ax.set_xlabel("duration")
+    ax.set_ylabel("power [W]")
+    ax.set_title(f"Rider profile from {', '.join(profile.rides)}", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    return fig
+
+
+def plot_review(review, elevation=None) -> "Figure":  # noqa: F821
+    """A ride against its plan: planned and ridden power per section, the time gained or lost per section
+    and in total, and the exertion along the ride beside the plan's (`pacing.review`)."""
+    table, along = review.table, review.along
+    edges = np.append(table.start_km.to_numpy(), table.end_km.iloc[-1])
+    fig = _figure((9.0, 7.2))
+    ax_p, ax_t, ax_e = fig.subplots(3, 1, sharex=True, height_ratios=(1.2, 1.0, 1.0))
+    ax_p.stairs(table.planned_power_w, edges, color="tab:blue", lw=1.4, baseline=None, label="planned")
+    ax_p.stairs(table.ridden_power_w, edges, color="tab:orange", lw=1.4, baseline=None, label="ridden")
+    ax_p.set_ylabel("power [W]")
+    ax_p.set_ylim(0, 1.15 * max(table.planned_power_w.max(), table.ridden_power_w.max()) + 1)
+    ax_p.grid(True, alpha=0.3)
+    ax_p.legend(fontsize=8, loc="upper right")
+    ax_p.set_title(f"{review.ride} against {review.plan}: where was time lost?", fontsize=10)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    colours = np.where(table.gained_s >= 0, "tab:green", "tab:red")
+    ax_t.bar(mid, table.gained_s, width=0.9 * np.diff(edges), color=colours, alpha=0.75)
+    ax_t.axhline(0, color="k", lw=0.6)
+    ax_t.set_ylabel("gained per\nsection [s]")
+    ax_t.grid(True, alpha=0.3)
+    cum = ax_t.twinx()
+    cum.plot(edges, np.concatenate([[0.0], table.cumulative_gained_s]), color="0.2", lw=1.2)
+    cum.set_ylabel("gained in\ntotal [s]")
+    for r in review.losses().itertuples():
+        ax_t.annotate(f"{-r.gained_s:.0f} s", xy=(0.5 * (r.start_km + r.end_km), r.gained_s), ha="center",
+                      va="top", fontsize=7, color="tab:red")
+    ax_e.plot(along.km, along.exertion, color="tab:orange", lw=1.0, label=f"ridden ({review.fatigue})")
+    ax_e.plot(edges, np.concatenate([[0.0], table.planned_exertion_end]), "o-", color="tab:blue", ms=3, lw=1.0,
+              label="planned (section ends)")
+    ax_e.axhline(1.0, color="tab:red", ls="--", lw=0.8)
+    ax_e.set_ylabel("exertion E [-]")
+    ax_e.set_xlabel("distance [km]")
+    ax_e.set_ylim(-0.03, max(1.18, float(along.exertion.max()) * 1.05))
+    ax_e.grid(True, alpha=0.3)
+    ax_e.legend(fontsize=8, loc="upper left")
+    ax_e.set_xlim(edges[0], edges[-1])
+    return fig
+
+
+def plot_replay(replay) -> "Figure":  # noqa: F821
+    """A replayed ride: recorded and predicted speed per km, and the per-km error (`pacing.replay`)."""
+    km = replay.km
+    edges = np.append(km.start_km.to_numpy(), km.end_km.iloc[-1])
+    fig = _figure((9.0, 5.6))
+    ax_v, ax_e = fig.subplots(2, 1, sharex=True)
+    ax_v.stairs(km.recorded_speed_kmh, edges, color="0.3", lw=1.4, baseline=None, label="recorded")
+    ax_v.stairs(km.predicted_speed_kmh, edges, color="tab:blue", lw=1.4, baseline=None,
+                label=f"predicted ({replay.model}, rider {replay.rider})")
+    ax_v.set_ylabel("speed [km/h]")
+    ax_v.set_ylim(0, None)
+    ax_v.grid(True, alpha=0.3)
+    ax_v.legend(fontsize=8)
+    ax_v.set_title(f"Replay of {Path(replay.name).name}: {replay.error_pct:+.1f} % in total, per-km mean absolute error "
+                   f"{replay.km_mae_pct:.1f} %", fontsize=10)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    ax_e.bar(mid, km.error_pct, width=0.9 * np.diff(edges),
+             color=np.where(km.error_pct < 0, "tab:blue", "tab:orange"), alpha=0.75)
+    ax_e.axhline(0, color="k", lw=0.6)
+    ax_e.set_ylabel("time error [%]\n(- : model too fast)")
+    ax_e.set_xlabel("distance along the ride [km]")
+    ax_e.grid(True, alpha=0.3)
+    ax_e.set_xlim(edges[0], edges[-1])
     return fig
 
 
