@@ -309,12 +309,8 @@ def test_the_ride_commands_options_are_fields_with_their_units():
     for command, classes in commands.items():
         parser = sub[command]
         for cls in classes:
-            default = cls()
-            assert cls.from_mapping(default.to_dict()) == default
+            test_options_validate_themselves_and_round_trip(cls)
             for name, spec in cls.specs().items():
-                if spec.kind in ("float", "int") and spec.high is not None:
-                    with pytest.raises(InputError, match=name):
-                        dataclasses.replace(default, **{name: spec.high * 10 + 1})
                 flag = flag_of(name, spec)
                 if not flag:
                     continue
