@@ -97,60 +97,58 @@ def simulate_steady(power_w, inputs, rider, model):
 
 
 def simulate_inertia(power_w, inputs, rider, model):
-    """Forward integration of the kinetic-energy balance, segment by segment.
+    """Forward simulation of the kinetic-energy balance, segment by segment.
 
-    For the mean speed v of segment i entered at u_i, ``G(v) = 2 m_eff v^2
-    (v - u_i) / d + F(v) v - eta P = 0`` (the balance times v, with
-    u_{i+1} = 2 v - u_i); its largest root is found by Newton's method from
-    the right.  Where u_{i+1} would exceed the point's limit the rider
-    brakes to it within the segment.
+    Each segment is ridden at its constant power from the exit speed of the
+    one before (`pacing.kinetics.SegmentRide.ride`): by the NLP's own step
+    (v^2 linear in distance, the trapezoid rule for the drag) where that
+    step is accurate, and by the exact solution of ``m_eff v dv/dx = eta P
+    / v - F(v)`` within the segment where it is not, or everywhere with
+    ``model.exact_ride`` (closed form without wind, quadrature with it).  So
+    a rider entering a wall at speed slows inside it to the climbing speed,
+    and at 0 W the rider coasts on momentum (and gravity, and a tailwind)
+    as long as the speed stays positive; as the segments shrink the result
+    converges to the ODE.  Where the exit speed would exceed the next
+    point's limit the rider brakes to it with a constant force over the
+    segment.
+
+    Returns
+    -------
+    dict
+        Per segment: ``speed_ms`` (mean speed d / t), ``time_s``, ``brake_n``
+        (the brake force [N]), ``end_speed_ms``.
+
+    Raises
+    ------
+    InputError
+        Naming the segment, where the rider comes to a standstill
+        (`pacing.kinetics.STANDSTILL_MS`): at 0 W without the momentum to
+        finish it.
     """
-    p = model.efficiency * np.asarray(power_w, dtype=float)
-    n = p.size
-    d, s, rho = inputs["distance_m"], inputs["grade"], inputs["rho_kg_m3"]
-    wh, wc, vmax = inputs["headwind_ms"], inputs["crosswind_ms"], inputs["vmax_point_ms"]
+    from .kinetics import SegmentRide, Standstill
+
+    d = np.asarray(inputs["distance_m"], dtype=float)
+    power = np.broadcast_to(np.asarray(power_w, dtype=float), d.shape)
+    n = d.size
+    s, rho, wh, wc, vmax = (np.asarray(inputs[k], dtype=float).tolist() for k in
+                            ("grade", "rho_kg_m3", "headwind_ms", "crosswind_ms", "vmax_point_ms"))
+    eta, wind, exact = float(model.efficiency), model.has_wind, model.exact_ride
     m_eff = rider.mass_kg + model.wheel_inertia_kg
-    mg = rider.mass_kg * rider.g_ms2
-    k = 0.5 * rider.cda_m2
-    wind = model.has_wind
-    eps2 = AIR_SPEED_FLOOR_MS**2
-    speed = np.empty(n)
-    end = np.empty(n)
-    brake = np.zeros(n)
-    u = min(model.start_speed_ms, vmax[0])
-    for i in range(n):
-        di, bi, ki = d[i], mg * (rider.crr + s[i]), k * rho[i]
-        v = max(2.0 * u, 60.0) + abs(wh[i]) + abs(wc[i])  # start right of the root
-        for _ in range(200):
-            if wind:
-                a = v + wh[i]
-                mag = (a * a + wc[i] * wc[i] + eps2) ** 0.5
-                drag, ddrag = ki * mag * a, ki * (mag + a * a / mag)
-            else:
-                drag, ddrag = ki * v * v, 2.0 * ki * v
-            g = 2.0 * m_eff * v * v * (v - u) / di + (bi + drag) * v - p[i]
-            dg = 2.0 * m_eff * (3.0 * v * v - 2.0 * u * v) / di + bi + drag + ddrag * v
-            step = g / dg if dg > 0 else -0.5 * v
-            v_new = max(v - step, 0.5 * v)
-            if abs(v_new - v) <= 1e-14 * max(v, 1.0):
-                v = v_new
-                break
-            v = v_new
-        u_next = 2.0 * v - u
-        if not (v > 0 and u_next >= 0 and np.isfinite(v)):
-            pw = power_w[i] if np.ndim(power_w) else power_w
-            raise InputError(f"segment {i + 1}: with inertia, one step cannot carry the entry speed {u:.2f} m/s "
-                             f"over {di:.0f} m at grade {s[i]:.4f} and {pw:g} W (the speed would reach zero within "
-                             f"the segment); use shorter segments (--segment-length) or more power")
+    mg, k = rider.mass_kg * rider.g_ms2, 0.5 * rider.cda_m2
+    time_s, end, brake = np.empty(n), np.empty(n), np.zeros(n)
+    u = min(float(model.start_speed_ms), vmax[0])
+    for i, (di, pw) in enumerate(zip(d.tolist(), power.tolist())):
+        seg = SegmentRide(di, m_eff, k * rho[i], wh[i], wc[i], wind)
+        force = mg * (rider.crr + s[i])
+        try:
+            u_next, t = seg.ride(u, eta * pw, force, exact=exact)
+        except Standstill as stop:
+            raise InputError(f"segment {i + 1}: at {pw:g} W the rider comes to a standstill {stop.x_m:.0f} m into "
+                             f"it ({di:.0f} m at grade {s[i]:.4f}, entry speed {u:.2f} m/s); it needs more power "
+                             f"or more speed at its start") from None
         if u_next > vmax[i + 1]:
+            brake[i], t = seg.brake_to(u, eta * pw, force, vmax[i + 1], exact=exact)
             u_next = vmax[i + 1]
-            v = 0.5 * (u + u_next)
-            if wind:
-                a = v + wh[i]
-                drag = k * rho[i] * (a * a + wc[i] * wc[i] + eps2) ** 0.5 * a
-            else:
-                drag = k * rho[i] * v * v
-            brake[i] = max(p[i] / v - (bi + drag) - 0.5 * m_eff * (u_next**2 - u**2) / di, 0.0)
-        speed[i], end[i] = v, u_next
+        time_s[i], end[i] = t, u_next
         u = u_next
-    return {"speed_ms": speed, "time_s": d / speed, "brake_n": brake, "end_speed_ms": end}
+    return {"speed_ms": d / time_s, "time_s": time_s, "brake_n": brake, "end_speed_ms": end}

@@ -59,6 +59,14 @@ class Model(Options):
         to the mass in the kinetic energy (m_eff = m + this).
     start_speed_ms : float
         Speed at the start [m/s] with inertia on (0: standing start).
+    exact_ride : bool
+        With inertia, `simulate` rides every segment by the exact solution
+        of the ODE within it (`pacing.kinetics`); off, by the NLP's own
+        step, and exactly only where one step is not accurate to
+        `pacing.kinetics.STEP_RTOL` (a wall entered at speed, a coast to a
+        stop, a standing start).  The NLP cuts its segments until
+        `simulate` replays its plan either way (docs/model.md,
+        "Refinement").
     efficiency : float
         Drivetrain efficiency eta in [0.5, 1]: power at the wheel is eta P.
     fatigue : {"cp3", "wbal"}
@@ -90,6 +98,8 @@ class Model(Options):
                                      high=10, label="Wheel inertia")
     start_speed_ms: float = option(0.0, "start speed with inertia (0: standing start)", unit="m/s", low=0,
                                    high=30, flag="--start-speed", label="Start speed")
+    exact_ride: bool = option(False, "with inertia: ride each segment by the exact solution of the ODE (default: "
+                              "the NLP's step where it is accurate)", label="Exact ride")
     efficiency: float = option(1.0, "drivetrain efficiency (0.976 for a clean chain)", unit="-", low=0.5,
                                high=1.0, label="Drivetrain efficiency")
     fatigue: str = option("cp3", "exertion model: the report's (cp3) or Skiba's W'bal (wbal)",

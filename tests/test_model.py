@@ -129,7 +129,9 @@ def test_nlp_with_extensions_is_feasible_and_beats_constant(proxy, rider, model)
     result = nlp(proxy, rider, model=model)
     assert result.success, result.message
     assert result.max_exertion <= 1 + 1e-6
-    assert not result.extras["certified_global"]
+    # certified: the report's model, and without wind and W'bal the convex (t, W, q, E) program (docs/model.md)
+    convex = model.inertia and not model.has_wind and model.fatigue == "cp3"
+    assert result.extras["certified_global"] is convex
     constant = simulate(proxy, rider, rider.cp_w, model=model)
     assert result.total_time_s < constant.total_time_s
     if model.has_speed_limit:

@@ -136,7 +136,11 @@ def test_build_once_solve_many():
     assert nlp.get_problem(120) is problem
 
 
-@pytest.mark.parametrize("structure", [nlp.Structure(*flags) for flags in np.ndindex(2, 2, 2, 2)], ids=str)
+STRUCTURES = ([nlp.Structure(inertia=False, wbal=w, brake=b, wind=v) for w, b, v in np.ndindex(2, 2, 2)]
+              + [nlp.Structure(inertia=True, wbal=w, wind=v, floor=f) for w, v, f in np.ndindex(2, 2, 2)])
+
+
+@pytest.mark.parametrize("structure", STRUCTURES, ids=str)
 def test_blocked_callbacks_equal_the_plain_map(structure):
     """The flat SX blocks of `staged._mapped` give the same callbacks as one map call per segment."""
     from pacing.solvers.staged import StagedNLP
@@ -150,7 +154,8 @@ def test_blocked_callbacks_equal_the_plain_map(structure):
     x = rng.uniform(0.5, 1.5, k * n)
     q = np.column_stack([rng.uniform(5, 50, n), rng.uniform(-0.1, 0.1, n), rng.uniform(1.0, 1.2, n),
                          rng.normal(size=n), rng.normal(size=n)])
-    theta = np.array([80, 0.004, 0.3, 9.81, 1000, 400, 12000, 0.98, 1.4, 400, 5000.0])
+    theta = np.array([80, 0.004, 0.3, 9.81, 1000, 400, 12000, 0.98, 1.4, 400, 5000.0, 20.0, 950.0])
+    assert len(theta) == len(nlp.SCALARS)
     p = blocked.pack_parameters(q, theta, np.full(k, 0.5))
     lam = rng.normal(size=m * n)
     calls = {"nlp_f": [x, p], "nlp_g": [x, p], "nlp_grad_f": [x, p], "nlp_jac_g": [x, p],
@@ -399,18 +404,19 @@ def test_infeasible_problem_is_a_failure_not_a_plan(case, proxy_case):
     assert "sensitivities" not in res.extras
 
 
-def test_inertia_wall_after_a_descent_is_a_failure_not_an_exception():
-    # 1 km of -12 % then a 200 m wall at 25 %: at 100 W one mean-speed step cannot carry the entry
-    # speed up the wall (docs/model.md, "Where one step is too coarse"); a warm start with that
-    # plan, or the default start, must give a failed result, not raise
+def test_inertia_wall_after_a_descent_is_ridden_and_solved():
+    # 1 km of -12 % then a 200 m wall at 25 %: at 100 W one mean-speed step cannot carry the entry speed up
+    # the wall (docs/model.md, "Refinement"); simulate rides it exactly instead of failing, and the NLP cuts
+    # the wall until its plan is tight and certified
     course = small_course(np.r_[np.full(5, -0.12), 0.25, np.full(3, 0.02)], segment_m=200.0, name="wall")
     model = nlp.Model(inertia=True)
-    with pytest.raises(InputError, match="one step cannot carry"):
-        simulate(course, AMATEUR, 100.0, model=model)
-    for start in (simulate(course, AMATEUR, 100.0), "constant"):
-        res = nlp.solve(course, AMATEUR, model=model, warm_start=start, sensitivities=False)
-        assert not res.success and res.status == 1
-        assert "one step cannot carry" in res.message, res.message
+    ride = simulate(course, AMATEUR, 100.0, model=model)
+    assert np.all(np.isfinite(ride.time_s)) and ride.series["end_speed_ms"][5] > 0
+    res = nlp.solve(course, AMATEUR, model=model, sensitivities=False)
+    assert res.success, res.message
+    assert res.extras["certified_global"] is True
+    assert res.course.n_segments > course.n_segments   # the wall was cut
+    assert res.extras["kinematic_slack_segments"] == 0
 
 
 # ---- (i) JSON ------------------------------------------------------------------

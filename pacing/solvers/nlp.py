@@ -1,31 +1,36 @@
 """Optimal pacing as a nonlinear program, solved by IPOPT through CasADi.
 
-The report's model (``Model()``): decision variables per segment i = 1..n
-are power P_i [W], speed v_i [m/s] and exertion E_i [-] after the segment::
+Two formulations of the same segment chain (`pacing.solvers.segments`):
 
-    minimise    T = sum_i d_i / v_i
-    subject to  1/2 rho c_wA v_i^3 + m g (c_r + s_i) v_i - P_i = 0     (power balance, eq. 7)
-                E_i >= E_{i-1} + R(P_i) d_i / v_i,  E_0 = 0           (exertion, eqs. 11-12)
-                0 <= E_i <= 1                                         (eq. 14)
-                P_min <= P_i <= P_max  (default P_max = 0.95 Pm, the MATLAB's cap)
+* **(P, v, E)** for the steady models, the report's first: power P_i,
+  speed v_i, exertion E_i after the segment::
 
-The inequality relaxes the floor ``E_i = max(0, E_{i-1} + R t)`` exactly
-(docs/model.md), and written in segment times t_i = d_i / v_i the problem
-is convex, so IPOPT's local optimum is the global one (``certified_global``).
+      minimise    T = sum_i d_i / v_i
+      subject to  1/2 rho c_wA v_i^3 + m g (c_r + s_i) v_i - P_i = 0     (power balance, eq. 7)
+                  E_i >= E_{i-1} + R(P_i) d_i / v_i,  E_0 = 0           (exertion, eqs. 11-12)
+                  0 <= E_i <= 1                                         (eq. 14)
+                  P_min <= P_i <= P_max  (default P_max = 0.95 Pm, the MATLAB's cap)
 
-Extensions (`pacing.model.Model`), each a change of the same segment:
+  The inequality relaxes the floor ``E_i = max(0, E_{i-1} + R t)``
+  exactly, and in segment times the report's problem is convex
+  (docs/model.md, "Why the NLP's answer is the fastest plan").
+* **(t, W, q, E)** for every model with inertia: segment time, the
+  rider's work, the squared speed at the segment's end and exertion, with
+  an energy inequality (its slack is braking), a kinematic inequality
+  (tight unless the rider slows inside the segment), the perspective
+  t R(W / t) of the exertion rate and linear power bounds.  Without wind
+  and with CP3 it is a convex program (docs/model.md, "Realistic physics as
+  a convex program"); segments where its one step is not the ride are cut
+  and the problem solved again (`pacing.solvers.refine`), so the final plan
+  is tight and `simulate` (the exact ride, `pacing.kinetics`) replays it.
 
-* inertia: the speed variable is the speed u_{i+1} at the segment's end,
-  t_i = d_i / v_i with v_i = (u_i + u_{i+1}) / 2, and the balance becomes
-  ``1/2 m_eff (u_{i+1}^2 - u_i^2) v_i / d_i + F(v_i) v_i + B_i v_i - eta P_i = 0``;
-* braking: a brake force B_i >= 0 [N] and speed bounds from the cornering
-  limit;
-* W'bal: a surplus a_i >= 0 and a deficit b_i >= 0 with
-  ``P_i - CP = a_i - b_i`` and ``E_i >= E_{i-1} exp(-b_i t_i / W') + a_i t_i / W'``;
-* wind, air density, efficiency: in F and eta, through parameters.
+W'bal (Skiba 2015) is not convex: it is solved from the convex CP3 optimum
+and from the configured start, and the faster plan is kept.  Wind makes the
+inertia program non-convex where the air pushes the rider; there the
+certificate of `pacing.solvers.certify` decides.
 
 Build once, solve many: `PacingNLP` holds the problem for one segment count
-and model structure with course and rider as parameters; `solve` keeps one
+and structure with course and rider as parameters; `get_problem` keeps one
 per (segment count, structure, IPOPT options) in a cache.
 
 References
@@ -40,31 +45,25 @@ References
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
-from ..dynamics import resistive_force
 from ..errors import InputError
-from ..fatigue import cp3_rate
 from ..model import Model, segment_inputs
 from ..result import Result
 from ..simulate import simulate
+from . import certify, refine
 from .options import NLPOptions
+from .segments import SCALARS, SEGMENT_PARAMETERS, SPEED_MIN_MS, SPEED_SCALE_MS, Structure
 from .staged import StagedNLP
+
+__all__ = ["DEFAULT_PMAX_FRACTION", "PacingNLP", "SCALARS", "SEGMENT_PARAMETERS", "SENSITIVITIES", "Structure",
+           "default_ipopt_options", "get_problem", "initial_guess", "make_segment", "simulate_start", "solve"]
 
 #: The MATLAB's cap: a segment is dropped when P + deltaP + 0.05 Pm > Pm.
 DEFAULT_PMAX_FRACTION = 0.95
-#: Variable scales: exertion is O(1), speed O(10), power O(100), force O(m g).
-SPEED_SCALE_MS = 10.0
-SPEED_MIN_MS = 0.1
-#: The scalar parameters, in the order of the parameter vector.
-SCALARS = ("mass_kg", "crr", "cda_m2", "g_ms2", "pmax_w", "cp_w", "awc_j", "efficiency", "wheel_inertia_kg",
-           "power_scale_w", "time_scale_s")
-#: Per-segment parameters.
-SEGMENT_PARAMETERS = ("distance_m", "grade", "rho_kg_m3", "headwind_ms", "crosswind_ms")
 #: Parameters the sensitivities are taken with respect to: name, rider field, step per unit.
 SENSITIVITIES = (
     ("s_per_w_cp", "cp_w", 1.0),                  # seconds gained per +1 W of critical power
@@ -72,80 +71,15 @@ SENSITIVITIES = (
     ("s_per_kg_mass_loss", "mass_kg", -1.0),      # per -1 kg of mass
     ("s_per_0p01_m2_cda_loss", "cda_m2", -0.01),  # per -0.01 m^2 of drag area
 )
-
-
-@dataclass(frozen=True)
-class Structure:
-    """What changes the shape of the NLP (the rest are parameter values)."""
-
-    inertia: bool = False
-    wbal: bool = False
-    brake: bool = False
-    wind: bool = False
-
-    @classmethod
-    def of(cls, model: Model) -> "Structure":
-        return cls(inertia=model.inertia, wbal=model.fatigue == "wbal", brake=model.has_speed_limit,
-                   wind=model.has_wind)
-
-    @property
-    def variables(self) -> tuple[str, ...]:
-        """Names of the per-segment decision variables, in order."""
-        names = ["power", "end_speed" if self.inertia else "speed", "exertion"]
-        if self.wbal:
-            names += ["surplus", "deficit"]
-        if self.brake:
-            names.append("brake")
-        return tuple(names)
-
-    @property
-    def n_constraints(self) -> int:
-        return 2 + int(self.wbal)
+#: Relative agreement of the NLP's time with `simulate`'s for the steady models (the same scheme):
+#: IPOPT's tolerance; with braking, the NLP may spread it over segments that `simulate` brakes in one.
+STEADY_RTOL = 1e-6
+STEADY_BRAKE_RTOL = 1e-4
 
 
 def make_segment(structure: Structure):
-    """The segment function ``(w_prev, w, q, theta) -> (time term, constraints)``."""
-    index = {name: i for i, name in enumerate(structure.variables)}
-
-    def segment(w_prev, w, q, theta):
-        par = {k: theta[i] for i, k in enumerate(SCALARS)}
-        seg = {k: q[i] for i, k in enumerate(SEGMENT_PARAMETERS)}
-        ps = par["power_scale_w"]
-        mg = par["mass_kg"] * par["g_ms2"]
-        power = ps * w[index["power"]]
-        # ---- speed and time ------------------------------------------------
-        if structure.inertia:
-            u_prev = SPEED_SCALE_MS * w_prev[index["end_speed"]]
-            u = SPEED_SCALE_MS * w[index["end_speed"]]
-            speed = 0.5 * (u_prev + u)
-        else:
-            speed = SPEED_SCALE_MS * w[index["speed"]]
-        seg_time = seg["distance_m"] / speed
-        # ---- dynamics: power balance --------------------------------------
-        force = resistive_force(speed, seg["grade"], seg["rho_kg_m3"], seg["headwind_ms"], seg["crosswind_ms"],
-                                mass_kg=par["mass_kg"], crr=par["crr"], g_ms2=par["g_ms2"], cda_m2=par["cda_m2"],
-                                wind=structure.wind, sqrt=ca.sqrt)
-        if structure.brake:
-            force = force + mg * w[index["brake"]]
-        balance = force * speed - par["efficiency"] * power
-        if structure.inertia:
-            m_eff = par["mass_kg"] + par["wheel_inertia_kg"]
-            balance = balance + 0.5 * m_eff * (u * u - u_prev * u_prev) * speed / seg["distance_m"]
-        constraints = [balance / ps]
-        # ---- path constraints: exertion ------------------------------------
-        e, e_prev = w[index["exertion"]], w_prev[index["exertion"]]
-        if structure.wbal:
-            # P - CP = a - b with a, b >= 0: the surplus above CP is spent, the deficit below recovers
-            a, b = ps * w[index["surplus"]], ps * w[index["deficit"]]
-            spend = a * seg_time / par["awc_j"]
-            constraints.append(e - e_prev * ca.exp(-b * seg_time / par["awc_j"]) - spend)
-            constraints.append((a - b - power + par["cp_w"]) / ps)
-        else:
-            rate = cp3_rate(power, par["pmax_w"], par["cp_w"], par["awc_j"])
-            constraints.append(e - e_prev - rate * seg_time)
-        return seg_time / par["time_scale_s"], ca.vertcat(*constraints)
-
-    return segment
+    """The segment function ``(w_prev, w, q, theta) -> (time term, constraints)`` of `structure`."""
+    return structure.formulation.segment
 
 
 def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: float | None = None) -> Result:
@@ -154,15 +88,11 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
     The plan that just exhausts the rider at the finish spreads exertion
     over the course as the optimum does, unlike critical power (E = 0
     throughout), and IPOPT usually needs fewer iterations from it
-    (``benchmarks/bench_robustness.py`` measures both).  Under the report's model the
-    optimum is the same from any start; under the non-convex extensions the
-    start decides which local optimum IPOPT finds, and neither start finds
-    the better one everywhere (``benchmarks/bench_robustness.py`` compares
-    them).  The search runs without inertia (vectorised, and the guess
-    need not be exact).  With inertia, one mean-speed step cannot
-    carry a high entry speed up a long steep segment at constant power (the
-    speed would change sign within the step); the optimum avoids such
-    states, so a steady-speed start is good enough for IPOPT.
+    (``benchmarks/bench_robustness.py`` measures both).  Under a convex
+    model the optimum is the same from any start; under W'bal the start
+    decides which local optimum IPOPT finds (`solve` tries two).  The
+    search runs without inertia (vectorised, and the guess need not be
+    exact); the guess is then ridden with inertia.
     """
     from .constant import best_power
 
@@ -173,7 +103,7 @@ def initial_guess(course, rider, model: Model, p_min_w: float = 0.0, p_max_w: fl
 
 
 def simulate_start(course, rider, power_w, model: Model, method: str) -> Result:
-    """A start for IPOPT: `power_w` simulated under `model`, without inertia where one step cannot carry it."""
+    """A start for IPOPT: `power_w` simulated under `model`, at steady speeds where the rider would stop with inertia."""
     try:
         return simulate(course, rider, power_w, model=model).replace(method=method)
     except InputError:
@@ -182,13 +112,16 @@ def simulate_start(course, rider, power_w, model: Model, method: str) -> Result:
         return simulate(course, rider, power_w, model=model.replace(inertia=False)).replace(method=method)
 
 
-def default_ipopt_options(tol: float = 1e-8) -> dict:
+def default_ipopt_options(tol: float = 1e-8, *, inertia: bool = False) -> dict:
     """IPOPT options: tight feasibility so that the re-check by simulate holds.
 
-    * ``mu_strategy`` adaptive with ``adaptive_mu_globalization``
+    * (P, v, E): ``mu_strategy`` adaptive with ``adaptive_mu_globalization``
       never-monotone-mode: from the best-constant guess (`initial_guess`)
       the default globalisation falls back to monotone mode on the
       non-convex extensions and crawls (docs/benchmarks.md, "NLP").
+    * (t, W, q, E) (``inertia``): the monotone (Fiacco-McCormick) barrier
+      update, which needs fewer iterations there (docs/benchmarks.md,
+      "Realistic physics").
     * ``min_refinement_steps`` 0: IPOPT still checks each linear solve's
       residual and refines when it is too large, but skips the refinement
       step it otherwise always takes.
@@ -196,10 +129,57 @@ def default_ipopt_options(tol: float = 1e-8) -> dict:
       of a chain of segments is banded, and AMD finds its fill-free order
       cheaper than MUMPS's automatic choice (the same iterates).
     """
-    return {"tol": tol, "constr_viol_tol": 1e-10, "compl_inf_tol": 1e-9, "bound_relax_factor": 0.0,
-            "print_level": 0, "sb": "yes", "max_iter": 3000, "mu_strategy": "adaptive",
-            "adaptive_mu_globalization": "never-monotone-mode", "min_refinement_steps": 0,
-            "linear_solver": "mumps", "mumps_pivot_order": 0}
+    options = {"tol": tol, "constr_viol_tol": 1e-10, "compl_inf_tol": 1e-9, "bound_relax_factor": 0.0,
+               "print_level": 0, "sb": "yes", "max_iter": 3000, "mu_strategy": "adaptive",
+               "adaptive_mu_globalization": "never-monotone-mode", "min_refinement_steps": 0,
+               "linear_solver": "mumps", "mumps_pivot_order": 0}
+    if inertia:
+        options["mu_strategy"] = "monotone"
+        del options["adaptive_mu_globalization"]
+    return options
+
+
+@dataclass
+class WarmPoint:
+    """A primal-dual start for IPOPT: scaled variables and multipliers of this problem's layout."""
+
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    time_scale_s: float
+    method: str
+    mu_init: float = 1e-6
+
+    @classmethod
+    def of(cls, solution: "Solution") -> "WarmPoint":
+        return cls(np.asarray(solution.sol["x"], dtype=float).ravel(),
+                   np.asarray(solution.sol["lam_x"], dtype=float).ravel(),
+                   np.asarray(solution.sol["lam_g"], dtype=float).ravel(),
+                   float(solution.theta[SCALARS.index("time_scale_s")]), solution.warm_method)
+
+
+@dataclass
+class Solution:
+    """One IPOPT solve: the decoded plan and what the post-processing needs."""
+
+    course: object
+    model: Model
+    inputs: dict
+    plan: dict
+    converged: bool
+    status_text: str
+    nit: int
+    sol: dict
+    params: np.ndarray
+    theta: np.ndarray
+    g: np.ndarray
+    lam_g: np.ndarray
+    p_min_w: float
+    p_max_w: float
+    warm_method: str
+    wall_time_s: float
+    args: dict = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)
 
 
 class PacingNLP:
@@ -213,7 +193,7 @@ class PacingNLP:
     n : int
         Number of segments.
     structure : Structure
-        Which variables and constraints a segment has (default: the report's).
+        Which formulation, variables and constraints (default: the report's).
     ipopt_options : dict
         Options for IPOPT (defaults: `default_ipopt_options`).
     """
@@ -224,104 +204,174 @@ class PacingNLP:
         t0 = time.perf_counter()
         self.n = n
         self.structure = structure or Structure()
-        self.ipopt_options = dict(ipopt_options or default_ipopt_options())
-        self.nlp = StagedNLP(make_segment(self.structure), n, k=len(self.structure.variables),
-                             m=self.structure.n_constraints, nq=len(SEGMENT_PARAMETERS), ntheta=len(SCALARS),
+        self.formulation = self.structure.formulation
+        self.ipopt_options = dict(ipopt_options or default_ipopt_options(inertia=self.structure.inertia))
+        self.nlp = StagedNLP(self.formulation.segment, n, k=len(self.formulation.variables),
+                             m=len(self.formulation.constraints), nq=len(SEGMENT_PARAMETERS), ntheta=len(SCALARS),
                              ipopt_options=self.ipopt_options)
         self.build_time_s = time.perf_counter() - t0
 
-    def solve(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
-              p_max_w: float | None = None, warm=None, sensitivities: bool = True) -> Result:
-        """Solve for one course, rider and model; `warm` is a `Result` to start from."""
+    # ---- one IPOPT solve -------------------------------------------------------
+    def solve_raw(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
+                  p_max_w: float | None = None, warm=None, tight=None, start: WarmPoint | None = None) -> Solution:
+        """IPOPT on this course, rider and model from `warm` (a `Result`); no re-check.
+
+        `tight` (a boolean per segment, (t, W, q, E) only) makes those
+        segments' kinematic inequality an equality; `start` is a primal-dual
+        point of this problem (`WarmPoint`) to start from instead of `warm`.
+        """
         t0 = time.perf_counter()
         model = model or Model()
-        n, st = self.n, self.structure
+        n, st, form = self.n, self.structure, self.formulation
         if course.n_segments != n:
             raise InputError(f"this NLP has {n} segments, the course {course.n_segments}")
-        if Structure.of(model) != st:
-            raise InputError(f"this NLP has the structure {st}, the model needs {Structure.of(model)}")
         p_max_w = DEFAULT_PMAX_FRACTION * rider.pmax_w if p_max_w is None else float(p_max_w)
         if not 0 <= p_min_w < p_max_w < rider.pmax_w:
             raise InputError(f"need 0 <= p_min_w < p_max_w < Pm, got {p_min_w:g}, {p_max_w:g}, Pm={rider.pmax_w:g}")
-        if warm is None:
+        if Structure.of(model, p_min_w) != st:
+            raise InputError(f"this NLP has the structure {st}, the model needs {Structure.of(model, p_min_w)}")
+        if warm is None and start is None:
             warm = initial_guess(course, rider, model, p_min_w, p_max_w)
         inputs = segment_inputs(course, rider, model)
         # ---- parameters ------------------------------------------------
-        ps = rider.cp_w
-        mg = rider.mass_kg * rider.g_ms2
+        if start is not None:
+            time_scale = start.time_scale_s
+        else:  # (t, W, q, E): a term per segment O(1)
+            time_scale = warm.total_time_s / (n if st.inertia else 1)
         values = dict(rider.to_dict(), efficiency=model.efficiency, wheel_inertia_kg=model.wheel_inertia_kg,
-                      power_scale_w=ps, time_scale_s=warm.total_time_s)
+                      power_scale_w=rider.cp_w, time_scale_s=time_scale, p_min_w=p_min_w, p_max_w=p_max_w)
         theta = np.array([values[k] for k in SCALARS], dtype=float)
         q = np.column_stack([inputs[k] for k in SEGMENT_PARAMETERS])
-        w0 = np.zeros(len(st.variables))
+        w0 = np.zeros(len(form.variables))
         if st.inertia:
-            w0[st.variables.index("end_speed")] = min(model.start_speed_ms, inputs["vmax_point_ms"][0]) / SPEED_SCALE_MS
+            u0 = min(model.start_speed_ms, inputs["vmax_point_ms"][0])
+            w0[form.variables.index("speed2")] = (u0 / SPEED_SCALE_MS) ** 2
         params = self.nlp.pack_parameters(q, theta, w0)
         # ---- bounds and initial guess, variable by variable -----------------
-        inf, ones = np.inf, np.ones(n)
-        speed_ub = inputs["vmax_point_ms"][1:] if st.inertia else inputs["vmax_segment_ms"]
-        speed_lb = 2 * SPEED_MIN_MS if st.inertia else SPEED_MIN_MS
-        warm_speed = warm.series.get("end_speed_ms", warm.speed_ms) if st.inertia else warm.speed_ms
-        columns = {
-            "power": (p_min_w / ps * ones, p_max_w / ps * ones, np.clip(warm.power_w, p_min_w, p_max_w) / ps),
-            "speed": (speed_lb / SPEED_SCALE_MS * ones, speed_ub / SPEED_SCALE_MS,
-                      np.minimum(warm_speed, speed_ub) / SPEED_SCALE_MS),
-            "exertion": (0 * ones, ones, np.clip(warm.exertion, 0.0, 1.0)),
-            "surplus": (0 * ones, inf * ones, np.maximum(warm.power_w - rider.cp_w, 0.0) / ps),
-            "deficit": (0 * ones, inf * ones, np.maximum(rider.cp_w - warm.power_w, 0.0) / ps),
-            "brake": (0 * ones, inf * ones, warm.series.get("brake_n", 0 * ones) / mg),
-        }
-        columns["end_speed"] = columns["speed"]
-        lbx, ubx, x0 = (np.column_stack([columns[v][j] for v in st.variables]).ravel() for j in range(3))
-        lbg = np.zeros(st.n_constraints * n)
-        ubg = np.column_stack([0 * ones, inf * ones] + ([0 * ones] if st.wbal else [])).ravel()
+        columns = form.columns(inputs, warm if start is None else None, rider, p_min_w, p_max_w)
+        lbx, ubx, x0 = (np.column_stack([np.broadcast_to(columns[v][j], (n,)) for v in form.variables]).ravel()
+                        for j in range(3))
+        if start is not None:
+            x0 = np.clip(start.x, lbx, ubx)
+        lbg, ubg = np.tile(form.lbg, n), np.tile(form.ubg, n)
+        if tight is not None:
+            rows = np.flatnonzero(tight) * len(form.constraints) + form.constraints.index("kinematics")
+            lbg[rows] = 0.0
         # ---- solve -------------------------------------------------------
-        solver = self.nlp.solver
-        sol = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        args = dict(p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        if start is None:
+            solver = self.nlp.solver
+            sol = solver(x0=x0, **args)
+        else:
+            solver = self.nlp.warm_solver(self.ipopt_options, start.mu_init)
+            sol = solver(x0=x0, lam_x0=start.lam_x, lam_g0=start.lam_g, **args)
         stats = solver.stats()
         status_text = stats.get("return_status", "unknown")
         converged = bool(stats.get("success", False)) and status_text in ("Solve_Succeeded",
                                                                           "Solved_To_Acceptable_Level")
-        x = np.asarray(sol["x"], dtype=float).reshape(n, len(st.variables))
-        power = x[:, 0] * ps
-        speed_var = x[:, 1] * SPEED_SCALE_MS
+        m = len(form.constraints)
+        x = np.asarray(sol["x"], dtype=float).reshape(n, len(form.variables))
+        plan = form.decode(x, inputs, rider, w0)
+        return Solution(course=course, model=model, inputs=inputs, plan=plan, converged=converged,
+                        status_text=status_text, nit=int(stats.get("iter_count", 0)), sol=sol, params=params,
+                        theta=theta, g=np.asarray(sol["g"], dtype=float).reshape(n, m),
+                        lam_g=np.asarray(sol["lam_g"], dtype=float).reshape(n, m), p_min_w=p_min_w,
+                        p_max_w=p_max_w, warm_method=warm.method if start is None else start.method, args=args,
+                        wall_time_s=time.perf_counter() - t0)
+
+    def solve(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
+              p_max_w: float | None = None, warm=None, sensitivities: bool = True,
+              replay_rtol: float = 1e-3, slack_rtol: float = 1e-4) -> Result:
+        """Solve for one course, rider and model (no refinement); `warm` is a `Result` to start from."""
+        t0 = time.perf_counter()
+        solution = self.solve_raw(course, rider, model=model, p_min_w=p_min_w, p_max_w=p_max_w, warm=warm)
+        result = self.finish(solution, rider, sensitivities=sensitivities, replay_rtol=replay_rtol,
+                             slack_rtol=slack_rtol)
+        return result.replace(wall_time_s=time.perf_counter() - t0)
+
+    # ---- post-processing: every plan is re-checked by simulate ----------------
+    def finish(self, solution: Solution, rider, *, sensitivities: bool = True, replay_rtol: float = 1e-3,
+               slack_rtol: float = 1e-4, nit: int | None = None, gap_rtol: float = 1e-4) -> Result:
+        """The `Result` of a solve: the plan replayed by `simulate`, its certificate and sensitivities."""
+        course, model, plan, st = solution.course, solution.model, solution.plan, self.structure
+        p_min_w, p_max_w = solution.p_min_w, solution.p_max_w
+        nlp_time = float(np.sum(plan["time_s"]))
+        status_text, converged = solution.status_text, solution.converged
+        extras = {"ipopt_status": solution.status_text, "build_time_s": self.build_time_s,
+                  "warm_start": solution.warm_method, "p_max_w": p_max_w, "p_min_w": p_min_w,
+                  "nlp_time_s": nlp_time, "formulation": "(t, W, q, E)" if st.inertia else "(P, v, E)"}
+        extras.update(solution.extras)
         if st.inertia:
-            mean = 0.5 * (np.concatenate([[w0[1] * SPEED_SCALE_MS], speed_var[:-1]]) + speed_var)
+            extras.update(self._tightness(solution, slack_rtol))
+        rtol = replay_rtol if st.inertia else (STEADY_BRAKE_RTOL if st.brake else STEADY_RTOL)
+        e_tol = replay_rtol if st.inertia else 1e-6
+        replay = extras.pop("replay", None) or _replay(solution, rider)
+        checked = replay["result"]
+        if checked is None:
+            feasible = False
+            status_text += f"; plan failed the re-check by simulate: {replay['error']}"
         else:
-            mean = speed_var
-        nlp_time = float(np.sum(course.distance_m / mean))
-        extras = {"ipopt_status": status_text, "build_time_s": self.build_time_s, "warm_start": warm.method,
-                  "p_max_w": p_max_w, "p_min_w": p_min_w, "nlp_time_s": nlp_time}
-        # ---- post-processing: every plan is re-checked by simulate --------
-        rtol = 1e-6 if not st.brake else 1e-4  # braking spread over segments vs braking at the limit point
-        try:
-            checked = simulate(course, rider, np.clip(power, p_min_w, p_max_w), model=model)
-            feasible = (checked.max_exertion <= 1 + 1e-6
-                        and abs(nlp_time - checked.total_time_s) <= rtol * nlp_time)
+            feasible = checked.max_exertion <= 1 + e_tol and abs(replay["rtol"]) <= rtol
+            extras["replay_rtol"] = replay["rtol"]
             if converged and not feasible:
                 status_text += (f"; plan failed the re-check by simulate (max exertion {checked.max_exertion:.8f}, "
                                 f"time {checked.total_time_s:.6f} s vs {nlp_time:.6f} s)")
-        except InputError as exc:
-            checked, feasible = warm, False
-            status_text += f"; plan failed the re-check by simulate: {exc}"
         success = converged and feasible
-        # convex in segment times (docs/model.md): certified at IPOPT's full tolerance, not an "acceptable" stop
-        extras["certified_global"] = bool(success and model.is_report and status_text == "Solve_Succeeded")
+        extras["certified_global"] = bool(success and status_text == "Solve_Succeeded"
+                                          and self._certified(solution, extras, slack_rtol, gap_rtol))
         if success and sensitivities:
-            extras["sensitivities"] = self._sensitivities(sol, params, theta)
+            extras["sensitivities"] = self._sensitivities(solution)
         status = 0 if success else (1 if not converged else 2)
+        if checked is None:  # nothing to replay: the NLP's own arrays
+            power = np.clip(plan["power_w"], p_min_w, p_max_w)
+            checked = Result(course=course, rider=rider, power_w=power, speed_ms=course.distance_m / plan["time_s"],
+                             time_s=plan["time_s"], exertion=np.clip(plan["exertion"], 0, None), model=model)
         return Result(course=course, rider=rider, power_w=checked.power_w, speed_ms=checked.speed_ms,
                       time_s=checked.time_s, exertion=checked.exertion, method="nlp", success=success,
-                      status=status, message=status_text, nit=int(stats.get("iter_count", 0)), model=model,
-                      wall_time_s=time.perf_counter() - t0, extras=extras, series=dict(checked.series))
+                      status=status, message=status_text, nit=solution.nit if nit is None else nit, model=model,
+                      wall_time_s=solution.wall_time_s, extras=extras, series=dict(checked.series))
 
-    def _sensitivities(self, sol, params, theta) -> dict:
+    def _tightness(self, solution: Solution, slack_rtol: float) -> dict:
+        """Kinematic slack, braking and the speed floor of a (t, W, q, E) solution, for the extras."""
+        plan, form = solution.plan, self.formulation
+        slack = plan["kinematic_slack_s"]
+        rel = slack / plan["time_s"]
+        unit = solution.theta[SCALARS.index("power_scale_w")] * solution.inputs["distance_m"] / SPEED_SCALE_MS
+        braking = np.maximum(-solution.g[:, form.constraints.index("energy")] * unit, 0.0)
+        low = min(np.min(plan["end_speed_ms"]), np.inf)
+        return {"kinematic_slack_max_s": float(np.max(slack)), "kinematic_slack_max_rel": float(np.max(rel)),
+                "kinematic_slack_total_s": float(np.sum(np.maximum(slack, 0.0))),
+                "kinematic_slack_segments": int(np.sum(rel > slack_rtol)),
+                "braking_energy_j": float(np.sum(braking)), "min_speed_ms": float(low)}
+
+    def _certified(self, solution: Solution, extras: dict, slack_rtol: float, gap_rtol: float) -> bool:
+        """Whether docs/model.md proves this solve's optimum global.
+
+        (P, v, E): the report's model.  (t, W, q, E) with CP3: the relaxed
+        program converged at full tolerance and is convex (no wind) or has
+        a convex Lagrangian (`pacing.solvers.certify`), the final plan is
+        tight (no slack left, off the speed floor), and its time is within
+        ``gap_rtol`` of the relaxed optimum, a lower bound.
+        """
+        st, model = self.structure, solution.model
+        if not st.inertia:
+            return model.is_report
+        if st.wbal or extras.get("relaxed_status") != "Solve_Succeeded":
+            return False
+        if extras["kinematic_slack_segments"] or extras["min_speed_ms"] <= 1.001 * SPEED_MIN_MS:
+            return False
+        if st.wind and not extras.get("wind_certificate", False):
+            return False
+        return extras.get("optimality_gap_s", np.inf) <= gap_rtol * extras["nlp_time_s"]
+
+    def _sensitivities(self, solution: Solution) -> dict:
         """Seconds gained per unit change of rider parameters (envelope theorem).
 
         At the optimum, dT*/dtheta = d/dtheta [f + lam_g' g] with x and the
         multipliers held fixed; the objective is T / time_scale.
         """
-        grad = np.asarray(self.nlp.dlag_dtheta(sol["x"], params, 1.0, sol["lam_g"]), dtype=float).ravel()
+        sol, theta = solution.sol, solution.theta
+        grad = np.asarray(self.nlp.dlag_dtheta(sol["x"], solution.params, 1.0, sol["lam_g"]), dtype=float).ravel()
         grad *= theta[SCALARS.index("time_scale_s")]
         return {key: float(-grad[SCALARS.index(field)] * step) for key, field, step in SENSITIVITIES}
 
@@ -333,8 +383,9 @@ def _cached_problem(n: int, structure: Structure, options: tuple) -> PacingNLP:
 
 def get_problem(n: int, ipopt_options: dict | None = None, structure: Structure | None = None) -> PacingNLP:
     """The cached `PacingNLP` for `n` segments, this structure and these IPOPT options."""
-    options = tuple(sorted((ipopt_options or default_ipopt_options()).items()))
-    return _cached_problem(n, structure or Structure(), options)
+    structure = structure or Structure()
+    options = tuple(sorted((ipopt_options or default_ipopt_options(inertia=structure.inertia)).items()))
+    return _cached_problem(n, structure, options)
 
 
 def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Model | None = None,
@@ -349,8 +400,9 @@ def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Mod
         ``heuristic_options``; or any `Result`), ``tol``, ``max_iter``,
         ``p_min_w`` and ``p_max_w`` [W] (default 0 and 0.95 Pm),
         ``ipopt_options`` (override `default_ipopt_options`),
-        ``sensitivities`` and ``reuse`` (the cached problem of this segment
-        count); keywords change fields.  See `NLPOptions`.
+        ``sensitivities``, ``reuse`` (the cached problem of this segment
+        count), ``refine_rounds``, ``slack_rtol``, ``replay_rtol`` and
+        ``wbal_cp3_start``; keywords change fields.  See `NLPOptions`.
     model : Model, optional
         Physics and fatigue options (default: the report's model).
 
@@ -358,29 +410,180 @@ def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Mod
     -------
     Result
         ``status`` as in `pacing.result.STATUS`; ``extras`` holds
-        ``ipopt_status``, ``certified_global`` and the sensitivities.
+        ``ipopt_status``, ``certified_global``, the sensitivities and, with
+        inertia, the refinement and the kinematic slack (docs/model.md,
+        "Refinement").  With refinement the result's course is the refined
+        course (more segments, the same road).
     """
     opts = NLPOptions.make(options, **values)
     t0 = time.perf_counter()
     model = model or Model()
+    warm = _warm_start(course, rider, model, opts)
+    structure = Structure.of(model, opts.p_min_w)
+    if structure.wbal and opts.wbal_cp3_start:
+        result = _solve_wbal(course, rider, model, opts, warm)
+    else:
+        result = _solve_refined(course, rider, model, opts, warm)
+    return result.replace(wall_time_s=time.perf_counter() - t0)
+
+
+def _ipopt(opts: NLPOptions, structure: Structure) -> dict:
+    ipopt = default_ipopt_options(opts.tol, inertia=structure.inertia)
+    ipopt["max_iter"] = opts.max_iter
+    ipopt.update(opts.ipopt_options or {})
+    return ipopt
+
+
+def _warm_start(course, rider, model, opts):
+    """The configured start as a `Result` on `course` (None: `initial_guess`)."""
     if isinstance(opts.warm_start, Result):
         warm = opts.warm_start
+        if warm.course.n_segments != course.n_segments:
+            raise InputError(f"the warm start has {warm.course.n_segments} segments, the course "
+                             f"{course.n_segments}")
         if not model.is_report:  # re-simulate the warm start's powers under this model
             warm = simulate_start(course, rider, np.clip(warm.power_w, opts.p_min_w, None), model, warm.method)
-    elif opts.warm_start == "heuristic":
+        return warm
+    if opts.warm_start == "heuristic":
         from .heuristic import solve as heuristic
 
         warm = heuristic(course, rider, opts.heuristic_options)
         if not model.is_report:
             warm = simulate_start(course, rider, warm.power_w, model, "heuristic")
-    else:
+        return warm
+    return None
+
+
+def _solve_refined(course, rider, model, opts: NLPOptions, warm) -> Result:
+    """`refined_solution`, finished: the plan re-checked by simulate, certified, with its sensitivities."""
+    problem, solution, nit, build = refined_solution(course, rider, model, opts, warm)
+    result = problem.finish(solution, rider, sensitivities=opts.sensitivities, replay_rtol=opts.replay_rtol,
+                            slack_rtol=opts.slack_rtol, nit=nit, gap_rtol=opts.gap_rtol)
+    return result.replace(extras={"build_time_s": build})
+
+
+def refined_solution(course, rider, model, opts: NLPOptions, warm):
+    """The NLP, refined until `simulate` replays its plan (docs/model.md, "Refinement").
+
+    Each round: the relaxed program; where kinematic slack is left, the
+    same program with every kinematic inequality an equality, from the
+    relaxed optimum (the relaxed time is a lower bound, the tight one a
+    plan, their difference the optimality gap); the plan ridden by
+    `simulate`.  If the ride's time and exertion are within ``replay_rtol``
+    the round is the last; otherwise the segments where the NLP's step is
+    not the ride, or is slack, are cut (`pacing.solvers.refine`) and the
+    next round starts from the relaxed optimum carried over to the pieces.
+    Returns (problem, solution, IPOPT iterations, build time); the
+    solution's extras hold the refinement's record.
+    """
+    structure = Structure.of(model, opts.p_min_w)
+    ipopt = _ipopt(opts, structure)
+    rounds = opts.refine_rounds if structure.inertia else 0
+    history, nit, build, start = [], 0, 0.0, None
+    for k in range(rounds + 1):
+        problem = (get_problem(course.n_segments, ipopt, structure) if opts.reuse
+                   else PacingNLP(course.n_segments, structure, ipopt))
+        build += problem.build_time_s
+        relaxed = problem.solve_raw(course, rider, model=model, p_min_w=opts.p_min_w, p_max_w=opts.p_max_w,
+                                    warm=warm, start=start)
+        nit += relaxed.nit
+        solution = relaxed
+        if not structure.inertia or not relaxed.converged:
+            break
+        plan = relaxed.plan
+        slack = plan["kinematic_slack_s"] > opts.slack_rtol * plan["time_s"]
+        record = {"segments": int(course.n_segments), "iterations": relaxed.nit,
+                  "relaxed_time_s": float(np.sum(plan["time_s"])), "slack_segments": int(slack.sum())}
+        history.append(record)
+        # 1. where the NLP's step is not the ride (slack aside): cut, and solve again
+        defects, speed_defects = refine.local_defects(relaxed.inputs, rider, model, plan)
+        defects, speed_defects = np.where(slack, 0.0, defects), np.where(slack, 0.0, speed_defects)
+        cut = dict(inputs=relaxed.inputs, rider=rider, model=model, replay_rtol=opts.replay_rtol,
+                   min_length_m=opts.refine_min_m)
+        cuts = refine.choose_cuts(plan, defects, speed_defects, slack=None, **cut)
+        slack_cuts = refine.choose_cuts(plan, 0 * defects, 0 * speed_defects, slack=slack, **cut) if slack.any() else {}
+        if not slack.any() or not cuts or k == rounds:
+            # 2. the plan: tight where the relaxation left slack; its ride; the gap
+            if slack.any():
+                tight = problem.solve_raw(course, rider, model=model, p_min_w=opts.p_min_w, p_max_w=opts.p_max_w,
+                                          tight=np.ones(course.n_segments, dtype=bool), start=WarmPoint.of(relaxed))
+                nit += tight.nit
+                record["tight_iterations"] = tight.nit
+                if tight.converged:
+                    solution = tight
+            nlp_time = float(np.sum(solution.plan["time_s"]))
+            replay = _replay(solution, rider)
+            solution.extras["replay"] = replay
+            gap = nlp_time - record["relaxed_time_s"]
+            record.update(nlp_time_s=nlp_time, replay_rtol=replay["rtol"], gap_s=gap,
+                          replay_max_exertion=replay.get("max_exertion", np.inf))
+            holds = (replay["ok"] and abs(replay["rtol"]) <= opts.replay_rtol
+                     and replay["max_exertion"] <= 1 + opts.replay_rtol)
+            if holds and gap <= opts.gap_rtol * nlp_time or k == rounds:
+                break
+            if not holds:  # the tight plan is not the ride somewhere: where its step is not
+                t_def, u_def = refine.local_defects(solution.inputs, rider, model, solution.plan)
+                cuts = refine.choose_cuts(solution.plan, t_def, u_def, slack=None, **cut)
+        cuts = {**slack_cuts, **cuts}
+        record["split"] = len(cuts)
+        if not cuts:
+            break
+        course_next = refine.split_course(course, cuts)
+        model_next = refine.split_model(model, refine.counts(course.n_segments, cuts))
+        start = refine.split_point(relaxed, problem.formulation, cuts, rider)
         warm = None
-    ipopt = default_ipopt_options(opts.tol)
-    ipopt["max_iter"] = opts.max_iter
-    ipopt.update(opts.ipopt_options or {})
-    structure = Structure.of(model)
-    problem = (get_problem(course.n_segments, ipopt, structure) if opts.reuse
-               else PacingNLP(course.n_segments, structure, ipopt))
-    result = problem.solve(course, rider, model=model, p_min_w=opts.p_min_w, p_max_w=opts.p_max_w, warm=warm,
-                           sensitivities=opts.sensitivities)
-    return result.replace(wall_time_s=time.perf_counter() - t0)
+        course, model = course_next, model_next
+    if structure.inertia and relaxed.converged:
+        extras = {"refinement": history, "refined_segments": int(course.n_segments),
+                  "relaxed_status": relaxed.status_text, "relaxed_time_s": float(np.sum(relaxed.plan["time_s"])),
+                  "tight_solve": solution is not relaxed}
+        if structure.wind and not structure.wbal:
+            ok, worst = certify.windy_lagrangian_convex(problem, relaxed)
+            extras["wind_certificate"] = ok
+            extras["wind_certificate_margin"] = worst
+        extras["optimality_gap_s"] = float(np.sum(solution.plan["time_s"]) - extras["relaxed_time_s"])
+        solution.extras.update(extras)
+    return problem, solution, nit, build
+
+
+def _replay(solution: Solution, rider) -> dict:
+    """`simulate`'s ride of a (t, W, q, E) solution's plan: its result, time difference and whether it holds."""
+    plan = solution.plan
+    nlp_time = float(np.sum(plan["time_s"]))
+    try:
+        ride = simulate(solution.course, rider, np.clip(plan["power_w"], solution.p_min_w, solution.p_max_w),
+                        model=solution.model)
+    except InputError as exc:
+        return {"ok": False, "rtol": np.inf, "result": None, "error": str(exc)}
+    rtol = (ride.total_time_s - nlp_time) / nlp_time
+    return {"ok": True, "rtol": float(rtol), "result": ride, "max_exertion": ride.max_exertion}
+
+
+def _solve_wbal(course, rider, model, opts: NLPOptions, warm) -> Result:
+    """W'bal from the convex CP3 optimum and from the configured start; the faster success wins."""
+    cp3 = _solve_refined(course, rider, model.replace(fatigue="cp3"), opts.replace(sensitivities=False), warm)
+    starts = {}
+    if cp3.success or cp3.status == 2:
+        cp3_model = model if cp3.course is course else refine_model_like(model, course, cp3.course)
+        start = simulate_start(cp3.course, rider, cp3.power_w, cp3_model, "cp3")
+        starts["cp3"] = _solve_refined(cp3.course, rider, cp3_model, opts, start)
+    starts["default"] = _solve_refined(course, rider, model, opts, warm)
+    label = {"cp3": "cp3", "default": starts["default"].extras.get("warm_start", "constant")}
+    times = {label[k]: (r.total_time_s if r.success else None) for k, r in starts.items()}
+    ok = [k for k, r in starts.items() if r.success]
+    best = min(ok, key=lambda k: starts[k].total_time_s) if ok else "default"
+    result = starts[best]
+    nit = cp3.nit + sum(r.nit for r in starts.values())
+    return result.replace(nit=nit, extras={"wbal_start": label[best], "wbal_start_times_s": times,
+                                           "cp3_time_s": cp3.total_time_s if cp3.success else None})
+
+
+def refine_model_like(model: Model, course, refined) -> Model:
+    """`model` on `refined` (a refinement of `course`): per-segment wind repeated over the pieces."""
+    if not any(isinstance(getattr(model, k), tuple) for k in ("wind_speed_ms", "wind_from_deg")):
+        return model
+    edges = np.concatenate([[0.0], np.cumsum(course.distance_m)])
+    mids = np.cumsum(refined.distance_m) - 0.5 * refined.distance_m
+    owner = np.clip(np.searchsorted(edges, mids) - 1, 0, course.n_segments - 1)
+    parts = np.bincount(owner, minlength=course.n_segments)
+    return refine.split_model(model, parts)

@@ -77,6 +77,18 @@ class NLPOptions(Options):
     sensitivities: bool = option(True, "seconds gained per unit of CP, W', mass and drag area", flag="")
     reuse: bool = option(True, "reuse the built NLP of this segment count and structure", flag="")
     ipopt_options: object = option(None, "IPOPT options that override the defaults", kind="mapping", flag="")
+    refine_rounds: int = option(8, "with inertia: rounds of cutting segments where the plan is not tight or not "
+                                "the ride (0: none)", low=0, high=50)
+    slack_rtol: float = option(1e-4, "with inertia: kinematic slack, as a fraction of a segment's time, above "
+                               "which the segment is cut", unit="-", low=1e-9, high=0.5)
+    replay_rtol: float = option(1e-3, "with inertia: largest difference between the NLP's finish time and "
+                                "simulate's ride of the plan, relative (also the exertion's excess over 1)",
+                                unit="-", low=1e-6, high=0.1)
+    gap_rtol: float = option(1e-4, "with inertia: largest gap between the plan and the relaxed optimum (a lower "
+                             "bound) for certified_global, relative", unit="-", low=1e-9, high=0.1)
+    refine_min_m: float = option(0.5, "with inertia: segments shorter than twice this are not cut", unit="m",
+                                 low=0.01, high=1000.0)
+    wbal_cp3_start: bool = option(True, "W'bal: also solve from the convex CP3 optimum and keep the faster plan")
     heuristic_options: object = option(None, "options of the heuristic run a warm start 'heuristic' makes "
                                        "(default: one loop)", kind="any", flag="")
 

@@ -166,6 +166,7 @@ class StagedNLP:
         gvec = ca.vec(G)
         opts = {
             "print_time": False,
+            "calc_lam_p": False,  # the parametric multipliers are not used (the sensitivities are `dlag_dtheta`)
             "grad_f": ca.Function("grad_f", [x, p], [ca.sum2(F2), grad], ["x", "p"], ["f", "grad_f_x"]),
             "jac_g": ca.Function("jac_g", [x, p], [ca.vec(G2), ca.sparsity_cast(jac_nz, jpat)], ["x", "p"],
                                  ["g", "jac_g_x"]),
@@ -173,10 +174,29 @@ class StagedNLP:
                                     ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
             "ipopt": dict(ipopt_options or {}),
         }
-        self.solver = ca.nlpsol("pacing", "ipopt", {"x": x, "p": p, "f": fsum, "g": gvec}, opts)
+        self.problem = {"x": x, "p": p, "f": fsum, "g": gvec}
+        self._warm = {}
+        self.options = {k: v for k, v in opts.items() if k != "ipopt"}
+        self.solver = ca.nlpsol("pacing", "ipopt", self.problem, opts)
         # for post-processing (sensitivities): d(lagrangian)/d(theta) per call
         lag = fsum * LF + ca.dot(LG, gvec)
         self.dlag_dtheta = ca.Function("dlag_dtheta", [x, p, LF, LG], [ca.gradient(lag, TH)])
+
+    def warm_solver(self, ipopt_options: dict, mu_init: float = 1e-6):
+        """An IPOPT instance on the same problem that starts from given primal and dual values.
+
+        ``warm_start_init_point`` with small pushes off the bounds and a
+        small barrier parameter: for a start next to the solution (a
+        re-solve with a tighter constraint, or a refined course).  Cached
+        per option set.
+        """
+        key = (tuple(sorted(ipopt_options.items())), mu_init)
+        if key not in self._warm:
+            opts = dict(ipopt_options, warm_start_init_point="yes", mu_init=mu_init, warm_start_bound_push=1e-9,
+                        warm_start_bound_frac=1e-9, warm_start_slack_bound_push=1e-9,
+                        warm_start_slack_bound_frac=1e-9, warm_start_mult_bound_push=1e-9)
+            self._warm[key] = ca.nlpsol("pacing_warm", "ipopt", self.problem, {**self.options, "ipopt": opts})
+        return self._warm[key]
 
     def pack_parameters(self, q: np.ndarray, theta: np.ndarray, w0: np.ndarray) -> np.ndarray:
         """Parameter vector from per-segment q (n x nq), theta and w_0."""
