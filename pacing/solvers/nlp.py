@@ -56,7 +56,7 @@ from ..result import Result
 from ..simulate import simulate
 from . import certify, refine
 from .options import NLPOptions
-from .segments import SCALARS, SEGMENT_PARAMETERS, SPEED_MIN_MS, SPEED_SCALE_MS, Structure
+from .segments import SCALARS, SEGMENT_PARAMETERS, SPEED_MIN_MS, SPEED_SCALE_MS, Structure, WorkTime
 from .staged import StagedNLP
 
 __all__ = ["DEFAULT_PMAX_FRACTION", "PacingNLP", "SCALARS", "SEGMENT_PARAMETERS", "SENSITIVITIES", "Structure",
@@ -179,6 +179,7 @@ class Solution:
     warm_method: str
     wall_time_s: float
     args: dict = field(default_factory=dict)
+    formulation: object = None
     extras: dict = field(default_factory=dict)
 
 
@@ -228,8 +229,9 @@ class PacingNLP:
         p_max_w = DEFAULT_PMAX_FRACTION * rider.pmax_w if p_max_w is None else float(p_max_w)
         if not 0 <= p_min_w < p_max_w < rider.pmax_w:
             raise InputError(f"need 0 <= p_min_w < p_max_w < Pm, got {p_min_w:g}, {p_max_w:g}, Pm={rider.pmax_w:g}")
-        if Structure.of(model, p_min_w) != st:
-            raise InputError(f"this NLP has the structure {st}, the model needs {Structure.of(model, p_min_w)}")
+        needs = Structure.of(model, p_min_w, work_time=st.work_time)
+        if needs != st:
+            raise InputError(f"this NLP has the structure {st}, the model needs {needs}")
         if warm is None and start is None:
             warm = initial_guess(course, rider, model, p_min_w, p_max_w)
         inputs = segment_inputs(course, rider, model)
@@ -237,13 +239,13 @@ class PacingNLP:
         if start is not None:
             time_scale = start.time_scale_s
         else:  # (t, W, q, E): a term per segment O(1)
-            time_scale = warm.total_time_s / (n if st.inertia else 1)
+            time_scale = warm.total_time_s / (n if isinstance(form, WorkTime) else 1)
         values = dict(rider.to_dict(), efficiency=model.efficiency, wheel_inertia_kg=model.wheel_inertia_kg,
                       power_scale_w=rider.cp_w, time_scale_s=time_scale, p_min_w=p_min_w, p_max_w=p_max_w)
         theta = np.array([values[k] for k in SCALARS], dtype=float)
         q = np.column_stack([inputs[k] for k in SEGMENT_PARAMETERS])
         w0 = np.zeros(len(form.variables))
-        if st.inertia:
+        if "speed2" in form.variables:
             u0 = min(model.start_speed_ms, inputs["vmax_point_ms"][0])
             w0[form.variables.index("speed2")] = (u0 / SPEED_SCALE_MS) ** 2
         params = self.nlp.pack_parameters(q, theta, w0)
@@ -277,6 +279,7 @@ class PacingNLP:
                         theta=theta, g=np.asarray(sol["g"], dtype=float).reshape(n, m),
                         lam_g=np.asarray(sol["lam_g"], dtype=float).reshape(n, m), p_min_w=p_min_w,
                         p_max_w=p_max_w, warm_method=warm.method if start is None else start.method, args=args,
+                        formulation=form,
                         wall_time_s=time.perf_counter() - t0)
 
     def solve(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
@@ -299,9 +302,10 @@ class PacingNLP:
         status_text, converged = solution.status_text, solution.converged
         extras = {"ipopt_status": solution.status_text, "build_time_s": self.build_time_s,
                   "warm_start": solution.warm_method, "p_max_w": p_max_w, "p_min_w": p_min_w,
-                  "nlp_time_s": nlp_time, "formulation": "(t, W, q, E)" if st.inertia else "(P, v, E)"}
+                  "nlp_time_s": nlp_time,
+                  "formulation": "(t, W, q, E)" if st.inertia else ("(t, W, E)" if st.work_time else "(P, v, E)")}
         extras.update(solution.extras)
-        if st.inertia:
+        if isinstance(self.formulation, WorkTime):
             extras.update(self._tightness(solution, slack_rtol))
         rtol = replay_rtol if st.inertia else (STEADY_BRAKE_RTOL if st.brake else STEADY_RTOL)
         e_tol = replay_rtol if st.inertia else 1e-6
@@ -354,6 +358,8 @@ class PacingNLP:
         ``gap_rtol`` of the relaxed optimum, a lower bound.
         """
         st, model = self.structure, solution.model
+        if st.work_time:  # the steady (t, W, E) program: convex without wind and W'bal
+            return not st.wind and not st.wbal and extras["min_speed_ms"] > 1.001 * SPEED_MIN_MS
         if not st.inertia:
             return model.is_report
         if st.wbal or extras.get("relaxed_status") != "Solve_Succeeded":
@@ -419,7 +425,7 @@ def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Mod
     t0 = time.perf_counter()
     model = model or Model()
     warm = _warm_start(course, rider, model, opts)
-    structure = Structure.of(model, opts.p_min_w)
+    structure = Structure.of(model, opts.p_min_w, work_time=opts.formulation == "work-time")
     if structure.wbal and opts.wbal_cp3_start:
         result = _solve_wbal(course, rider, model, opts, warm)
     else:
@@ -454,15 +460,50 @@ def _warm_start(course, rider, model, opts):
     return None
 
 
-def _solve_refined(course, rider, model, opts: NLPOptions, warm) -> Result:
+def _solve_refined(course, rider, model, opts: NLPOptions, warm, start=None) -> Result:
     """`refined_solution`, finished: the plan re-checked by simulate, certified, with its sensitivities."""
-    problem, solution, nit, build = refined_solution(course, rider, model, opts, warm)
+    problem, solution, nit, build = refined_solution(course, rider, model, opts, warm, start)
     result = problem.finish(solution, rider, sensitivities=opts.sensitivities, replay_rtol=opts.replay_rtol,
                             slack_rtol=opts.slack_rtol, nit=nit, gap_rtol=opts.gap_rtol)
     return result.replace(extras={"build_time_s": build})
 
 
-def refined_solution(course, rider, model, opts: NLPOptions, warm):
+def carry_point(solution: Solution, formulation, rider, mu_init: float = 1e-4) -> WarmPoint:
+    """A `Solution`'s primal-dual point in the layout of another formulation on the same course.
+
+    Variables and constraints are matched by name; W'bal's surplus and
+    deficit work come from the work and critical power (A - B = W - CP t),
+    and its new rows start with zero multipliers.
+    """
+    source = solution_formulation(solution)
+    n = solution.course.n_segments
+    k0, m0 = len(source.variables), len(source.constraints)
+    x0 = np.asarray(solution.sol["x"], dtype=float).reshape(n, k0)
+    lx0 = np.asarray(solution.sol["lam_x"], dtype=float).reshape(n, k0)
+    lg0 = np.asarray(solution.sol["lam_g"], dtype=float).reshape(n, m0)
+    x = np.zeros((n, len(formulation.variables)))
+    lam_x = np.zeros_like(x)
+    lam_g = np.zeros((n, len(formulation.constraints)))
+    for j, name in enumerate(formulation.variables):
+        if name in source.variables:
+            x[:, j], lam_x[:, j] = x0[:, source.variables.index(name)], lx0[:, source.variables.index(name)]
+    if "surplus" in formulation.variables and "surplus" not in source.variables:
+        diff = x0[:, source.variables.index("work")] - rider.cp_w / rider.cp_w * x0[:, source.variables.index("time")]
+        x[:, formulation.variables.index("surplus")] = np.maximum(diff, 0.0)
+        x[:, formulation.variables.index("deficit")] = np.maximum(-diff, 0.0)
+    for j, name in enumerate(formulation.constraints):
+        if name in source.constraints:
+            lam_g[:, j] = lg0[:, source.constraints.index(name)]
+    return WarmPoint(x.ravel(), lam_x.ravel(), lam_g.ravel(), float(solution.theta[SCALARS.index("time_scale_s")]),
+                     solution.warm_method, mu_init=mu_init)
+
+
+def solution_formulation(solution: Solution):
+    """The formulation a `Solution` was solved in."""
+    return solution.formulation
+
+
+def refined_solution(course, rider, model, opts: NLPOptions, warm, start=None):
     """The NLP, refined until `simulate` replays its plan (docs/model.md, "Refinement").
 
     Each round: the relaxed program; where kinematic slack is left, the
@@ -476,10 +517,10 @@ def refined_solution(course, rider, model, opts: NLPOptions, warm):
     Returns (problem, solution, IPOPT iterations, build time); the
     solution's extras hold the refinement's record.
     """
-    structure = Structure.of(model, opts.p_min_w)
+    structure = Structure.of(model, opts.p_min_w, work_time=opts.formulation == "work-time")
     ipopt = _ipopt(opts, structure)
     rounds = opts.refine_rounds if structure.inertia else 0
-    history, nit, build, start = [], 0, 0.0, None
+    history, nit, build = [], 0, 0.0
     for k in range(rounds + 1):
         problem = (get_problem(course.n_segments, ipopt, structure) if opts.reuse
                    else PacingNLP(course.n_segments, structure, ipopt))
@@ -561,12 +602,23 @@ def _replay(solution: Solution, rider) -> dict:
 
 def _solve_wbal(course, rider, model, opts: NLPOptions, warm) -> Result:
     """W'bal from the convex CP3 optimum and from the configured start; the faster success wins."""
-    cp3 = _solve_refined(course, rider, model.replace(fatigue="cp3"), opts.replace(sensitivities=False), warm)
+    cp3_model = model.replace(fatigue="cp3")
+    structure = Structure.of(model, opts.p_min_w, work_time=opts.formulation == "work-time")
     starts = {}
-    if cp3.success or cp3.status == 2:
-        cp3_model = model if cp3.course is course else refine_model_like(model, course, cp3.course)
-        start = simulate_start(cp3.course, rider, cp3.power_w, cp3_model, "cp3")
-        starts["cp3"] = _solve_refined(cp3.course, rider, cp3_model, opts, start)
+    if structure.inertia:
+        problem, solution, nit, build = refined_solution(course, rider, cp3_model, opts, warm)
+        cp3 = problem.finish(solution, rider, sensitivities=False, replay_rtol=opts.replay_rtol,
+                             slack_rtol=opts.slack_rtol, nit=nit, gap_rtol=opts.gap_rtol)
+        if solution.converged:
+            start = carry_point(solution, structure.formulation, rider)
+            start.method = "cp3"
+            on = refine_model_like(model, course, solution.course)
+            starts["cp3"] = _solve_refined(solution.course, rider, on, opts, None, start)
+    else:
+        cp3 = _solve_refined(course, rider, cp3_model, opts.replace(sensitivities=False), warm)
+        if cp3.success or cp3.status == 2:
+            starts["cp3"] = _solve_refined(course, rider, model, opts, simulate_start(course, rider, cp3.power_w,
+                                                                                      model, "cp3"))
     starts["default"] = _solve_refined(course, rider, model, opts, warm)
     label = {"cp3": "cp3", "default": starts["default"].extras.get("warm_start", "constant")}
     times = {label[k]: (r.total_time_s if r.success else None) for k, r in starts.items()}

@@ -77,6 +77,9 @@ class NLPOptions(Options):
     sensitivities: bool = option(True, "seconds gained per unit of CP, W', mass and drag area", flag="")
     reuse: bool = option(True, "reuse the built NLP of this segment count and structure", flag="")
     ipopt_options: object = option(None, "IPOPT options that override the defaults", kind="mapping", flag="")
+    formulation: str = option("auto", "the NLP's variables: (P, v, E) for steady models and (t, W, q, E) with "
+                              "inertia (auto), or (t, W, E) for steady models too (work-time)",
+                              choices=("auto", "work-time"))
     refine_rounds: int = option(8, "with inertia: rounds of cutting segments where the plan is not tight or not "
                                 "the ride (0: none)", low=0, high=50)
     slack_rtol: float = option(1e-4, "with inertia: kinematic slack, as a fraction of a segment's time, above "

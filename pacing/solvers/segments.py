@@ -61,9 +61,11 @@ INF = np.inf
 class Structure:
     """What changes the shape of the NLP (the rest are parameter values).
 
-    ``inertia`` selects the formulation (`WorkTime`, else `PowerSpeed`);
-    ``floor`` is a power floor p_min > 0 (`WorkTime` only: at p_min = 0 the
-    bound W >= 0 is a simple bound).
+    ``inertia`` or ``work_time`` select `WorkTime` (else `PowerSpeed`):
+    with inertia the (t, W, q, E) program, without it the steady (t, W, E)
+    one; ``floor`` is a power floor p_min > 0 (`WorkTime` only: at p_min =
+    0 the bound W >= 0 is a simple bound); ``brake`` a brake variable
+    (`PowerSpeed` only: `WorkTime` brakes through its energy inequality).
     """
 
     inertia: bool = False
@@ -71,16 +73,17 @@ class Structure:
     brake: bool = False
     wind: bool = False
     floor: bool = False
+    work_time: bool = False
 
     @classmethod
-    def of(cls, model, p_min_w: float = 0.0) -> "Structure":
-        return cls(inertia=model.inertia, wbal=model.fatigue == "wbal",
-                   brake=model.has_speed_limit and not model.inertia, wind=model.has_wind,
-                   floor=model.inertia and p_min_w > 0)
+    def of(cls, model, p_min_w: float = 0.0, work_time: bool = False) -> "Structure":
+        wt = model.inertia or work_time
+        return cls(inertia=model.inertia, wbal=model.fatigue == "wbal", brake=model.has_speed_limit and not wt,
+                   wind=model.has_wind, floor=wt and p_min_w > 0, work_time=wt and not model.inertia)
 
     @property
     def formulation(self):
-        return WorkTime(self) if self.inertia else PowerSpeed(self)
+        return WorkTime(self) if self.inertia or self.work_time else PowerSpeed(self)
 
     @property
     def variables(self) -> tuple[str, ...]:
@@ -179,11 +182,13 @@ class WorkTime:
 
     def __init__(self, structure: Structure):
         self.structure = structure
-        names = ["time", "work", "speed2", "exertion"]
+        self.steady = not structure.inertia
+        names = ["time", "work"] + ([] if self.steady else ["speed2"]) + ["exertion"]
         if structure.wbal:
             names += ["surplus", "deficit"]
         self.variables = tuple(names)
-        cons = ["energy", "kinematics", "exertion", "cap"] + (["floor"] if structure.floor else [])
+        cons = (["energy"] + ([] if self.steady else ["kinematics"]) + ["exertion", "cap"]
+                + (["floor"] if structure.floor else []))
         if structure.wbal:
             cons.append("split")
         self.constraints = tuple(cons)
@@ -216,11 +221,19 @@ class WorkTime:
         unit = ps * d / V                                   # work per unit of omega [J]
         t = w[index["time"]] * d / V
         work = w[index["work"]] * unit
+        f = par["mass_kg"] * par["g_ms2"] * (par["crr"] + seg["grade"])
+        if self.steady:
+            # ---- steady energy: resistance over the segment at its speed d / t <= work (slack = braking) ----
+            v = V / w[index["time"]]
+            drag = drag_force(v, seg["rho_kg_m3"], par["cda_m2"], seg["headwind_ms"], seg["crosswind_ms"],
+                              wind=st.wind, sqrt=ca.sqrt)
+            cons = self._common({"energy": (d * (f + drag) - par["efficiency"] * work) / unit}, w, w_prev, index,
+                                par, t, work, unit)
+            return t / par["time_scale_s"], ca.vertcat(*[cons[c] for c in self.constraints])
         r0, r1 = w_prev[index["speed2"]], w[index["speed2"]]
         q0, q1 = V * V * r0, V * V * r1
         u0, u1 = V * ca.sqrt(r0), V * ca.sqrt(r1)
         m_eff = par["mass_kg"] + par["wheel_inertia_kg"]
-        f = par["mass_kg"] * par["g_ms2"] * (par["crr"] + seg["grade"])
         # ---- energy: kinetic energy gained <= work - resistance (slack = braking) ----
         if st.wind:
             drag = 0.5 * (drag_force(u0, seg["rho_kg_m3"], par["cda_m2"], seg["headwind_ms"], seg["crosswind_ms"],
@@ -232,19 +245,25 @@ class WorkTime:
         energy = (0.5 * m_eff * (q1 - q0) + d * (f + drag) - par["efficiency"] * work) / unit
         # ---- kinematics: the mean speed d / t is at most the mean of the end speeds ----
         kinematics = 1.0 / w[index["time"]] - 0.5 * (ca.sqrt(r0) + ca.sqrt(r1))
+        cons = self._common({"energy": energy, "kinematics": kinematics}, w, w_prev, index, par, t, work, unit)
+        return t / par["time_scale_s"], ca.vertcat(*[cons[c] for c in self.constraints])
+
+    def _common(self, cons, w, w_prev, index, par, t, work, unit):
+        """The rows both variants share: exertion, the power cap and floor, W'bal's split."""
+        st, ps = self.structure, par["power_scale_w"]
         # ---- exertion ------------------------------------------------------
         e, e_prev = w[index["exertion"]], w_prev[index["exertion"]]
         if st.wbal:
             surplus, deficit = w[index["surplus"]] * unit, w[index["deficit"]] * unit
-            exertion = e - e_prev * ca.exp(-deficit / par["awc_j"]) - surplus / par["awc_j"]
+            cons["exertion"] = e - e_prev * ca.exp(-deficit / par["awc_j"]) - surplus / par["awc_j"]
         else:
-            exertion = e - e_prev - t * self.rate(work / t, par)   # the perspective t R(W / t)
-        cons = {"energy": energy, "kinematics": kinematics, "exertion": exertion,
-                "cap": par["p_max_w"] / ps * w[index["time"]] - w[index["work"]],
-                "floor": w[index["work"]] - par["p_min_w"] / ps * w[index["time"]]}
+            cons["exertion"] = e - e_prev - t * self.rate(work / t, par)   # the perspective t R(W / t)
+        cons["cap"] = par["p_max_w"] / ps * w[index["time"]] - w[index["work"]]
+        cons["floor"] = w[index["work"]] - par["p_min_w"] / ps * w[index["time"]]
         if st.wbal:
-            cons["split"] = w[index["surplus"]] - w[index["deficit"]] - w[index["work"]] + par["cp_w"] / ps * w[index["time"]]
-        return t / par["time_scale_s"], ca.vertcat(*[cons[c] for c in self.constraints])
+            cons["split"] = (w[index["surplus"]] - w[index["deficit"]] - w[index["work"]]
+                             + par["cp_w"] / ps * w[index["time"]])
+        return cons
 
     def columns(self, inputs, warm, rider, p_min_w, p_max_w):
         """Variable bounds and initial guess (from the `Result` `warm`; None: zeros), column by column (scaled)."""
@@ -253,18 +272,21 @@ class WorkTime:
         ones = np.ones(n)
         vmax = np.minimum(inputs["vmax_point_ms"][1:], SPEED_CAP_MS)
         r_lo, r_hi = (SPEED_MIN_MS / V) ** 2, (vmax / V) ** 2
+        # steady: the speed d / t is the segment's, so its limit bounds t from below and 0.1 m/s from above
+        tau_lo = V / np.minimum(inputs["vmax_segment_ms"], SPEED_CAP_MS) if self.steady else V / SPEED_CAP_MS * ones
+        tau_hi = V / SPEED_MIN_MS * ones if self.steady else INF * ones
         if warm is None:
-            lo_hi = {"time": (V / SPEED_CAP_MS, INF), "work": (0, INF), "speed2": (r_lo, r_hi), "exertion": (0, 1),
+            lo_hi = {"time": (tau_lo, tau_hi), "work": (0, INF), "speed2": (r_lo, r_hi), "exertion": (0, 1),
                      "surplus": (0, INF), "deficit": (0, INF)}
             return {k: (lo * ones, hi * ones, 0 * ones) for k, (lo, hi) in lo_hi.items()}
         t = np.asarray(warm.time_s, dtype=float)
         power = np.clip(warm.power_w, p_min_w, p_max_w)
         end = np.asarray(warm.series.get("end_speed_ms", warm.speed_ms), dtype=float)
-        tau = np.maximum(t * V / d, 1.01 * V / SPEED_CAP_MS)
+        tau = np.clip(t * V / d, 1.01 * tau_lo, 0.99 * tau_hi)
         omega = power * tau / ps
         diff = (power - rider.cp_w) * tau / ps
         return {
-            "time": (V / SPEED_CAP_MS * ones, INF * ones, tau),
+            "time": (tau_lo, tau_hi, tau),
             "work": (0 * ones, INF * ones, omega),
             "speed2": (r_lo * ones, r_hi, np.clip((end / V) ** 2, r_lo, r_hi)),
             "exertion": (0 * ones, ones, np.clip(warm.exertion, 0.0, 1.0)),
@@ -276,10 +298,15 @@ class WorkTime:
         """Per-segment power [W], time [s], end and entry speeds [m/s], exertion, and the two slacks."""
         d = inputs["distance_m"]
         V = SPEED_SCALE_MS
-        t = x[:, 0] * d / V
-        work = x[:, 1] * rider.cp_w * d / V
-        end = V * np.sqrt(np.maximum(x[:, 2], 0.0))
-        entry = np.concatenate([[V * np.sqrt(max(w0[2], 0.0))], end[:-1]])
-        kinematic_slack = t - 2.0 * d / (entry + end)
+        col = {name: j for j, name in enumerate(self.variables)}
+        t = x[:, col["time"]] * d / V
+        work = x[:, col["work"]] * rider.cp_w * d / V
+        if self.steady:
+            end = entry = d / t
+            kinematic_slack = 0 * t
+        else:
+            end = V * np.sqrt(np.maximum(x[:, col["speed2"]], 0.0))
+            entry = np.concatenate([[V * np.sqrt(max(w0[col["speed2"]], 0.0))], end[:-1]])
+            kinematic_slack = t - 2.0 * d / (entry + end)
         return {"power_w": work / t, "time_s": t, "end_speed_ms": end, "entry_speed_ms": entry,
-                "exertion": x[:, 3], "work_j": work, "kinematic_slack_s": kinematic_slack}
+                "exertion": x[:, col["exertion"]], "work_j": work, "kinematic_slack_s": kinematic_slack}
