@@ -3,8 +3,10 @@
 The riderman time-trial course (17 km, ../shared/tracks/real, not
 redistributable, so read from there) with `Model.realistic()` and the
 amateur rider of tracks/riders, at segment lengths from 10 m to 200 m:
-build and solve time (a fresh build for each length), IPOPT iterations,
-success.  Best of a few repeats, since other work may share the 2 cores.
+`nlp.solve` with a fresh build (``reuse=False``: every round of refinement
+builds its problem), so build and solve together; IPOPT iterations over
+all starts and rounds, success, the segments after refinement.  Best of a
+few repeats, since other work may share the 2 cores.
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ from _report import ROOT, write_section  # benchmarks/ is sys.path[0] when run a
 
 from pacing import load_rider, read_course
 from pacing.model import Model
-from pacing.solvers.nlp import PacingNLP, Structure, default_ipopt_options
+from pacing.solvers import nlp
 
 COURSE = ROOT.parent / "shared" / "tracks" / "real" / "riderman-itt-17km-course.gpx"
 RIDER = ROOT / "tracks" / "riders" / "amateur-75kg-cp250.toml"
@@ -30,23 +32,21 @@ def main() -> int:
         return 0
     rider = load_rider(RIDER)
     model = Model.realistic()
-    rows = ["| segment length | segments | build [s] | solve [s] | total [s] | iterations | success | time |",
-            "|---|---|---|---|---|---|---|---|"]
+    rows = ["| segment length | segments (refined) | build [s] | total [s] | iterations | success | time |",
+            "|---|---|---|---|---|---|---|"]
     summary = []
     for length in LENGTHS_M:
         course = read_course(COURSE, segment_length_m=length)
         best = None
         for _ in range(REPEATS):
             t0 = time.perf_counter()
-            problem = PacingNLP(course.n_segments, Structure.of(model), default_ipopt_options())
-            t1 = time.perf_counter()
-            result = problem.solve(course, rider, model=model)
+            result = nlp.solve(course, rider, model=model, reuse=False)
             t2 = time.perf_counter()
-            if best is None or t2 - t0 < best[2]:
-                best = (t1 - t0, t2 - t1, t2 - t0, result)
-        build, solve, total, result = best
-        line = (f"| {length} m | {course.n_segments} | {build:.3f} | {solve:.3f} | {total:.3f} | {result.nit} | "
-                f"{result.success} | {result.summary()['time_hms']} |")
+            if best is None or t2 - t0 < best[1]:
+                best = (result.extras["build_time_s"], t2 - t0, result)
+        build, total, result = best
+        line = (f"| {length} m | {course.n_segments} ({result.course.n_segments}) | {build:.3f} | {total:.3f} | "
+                f"{result.nit} | {result.success} | {result.summary()['time_hms']} |")
         print(line, flush=True)
         rows.append(line)
         summary.append((length, total, result.success))

@@ -88,9 +88,12 @@ def _run(job, course, reuse, warm_job, warm_out, t0, cpu0) -> dict:
         options["reuse"] = reuse
         if options.get("warm_start", NEIGHBOUR) == NEIGHBOUR:
             options.pop("warm_start", None)
-            if reuse and warm_out is not None and warm_out.get("status") == "ok" and warm_out.get("power_w"):
+            # a neighbour's plan on a refined course (inertia: docs/model.md, "Refinement") has more powers
+            # than the course has segments; such a case starts from the default instead
+            powers = (warm_out or {}).get("power_w") or []
+            if reuse and (warm_out or {}).get("status") == "ok" and len(powers) == course.n_segments:
                 neighbour = Rider(**warm_job["rider"])
-                options["warm_start"] = simulate(course, neighbour, np.asarray(warm_out["power_w"], dtype=float))
+                options["warm_start"] = simulate(course, neighbour, np.asarray(powers, dtype=float))
                 warm_from = warm_job["id"]
     if method == "heuristic":
         options["progress"] = False

@@ -601,33 +601,49 @@ def _replay(solution: Solution, rider) -> dict:
 
 
 def _solve_wbal(course, rider, model, opts: NLPOptions, warm) -> Result:
-    """W'bal from the convex CP3 optimum and from the configured start; the faster success wins."""
+    """W'bal from the convex CP3 optimum and from the configured start; the faster success wins.
+
+    The CP3 optimum (refined, with inertia) is carried over to W'bal's
+    variables (`carry_point`: the surplus and deficit work from W - CP t);
+    without inertia its powers are simulated under W'bal.  The extras
+    record each start's time, iterations and wall time.
+    """
+    t0 = time.perf_counter()
     cp3_model = model.replace(fatigue="cp3")
     structure = Structure.of(model, opts.p_min_w, work_time=opts.formulation == "work-time")
-    starts = {}
-    if structure.inertia:
+    starts, cost = {}, {}
+    if structure.inertia or structure.work_time:
         problem, solution, nit, build = refined_solution(course, rider, cp3_model, opts, warm)
         cp3 = problem.finish(solution, rider, sensitivities=False, replay_rtol=opts.replay_rtol,
                              slack_rtol=opts.slack_rtol, nit=nit, gap_rtol=opts.gap_rtol)
         if solution.converged:
             start = carry_point(solution, structure.formulation, rider)
             start.method = "cp3"
-            on = refine_model_like(model, course, solution.course)
-            starts["cp3"] = _solve_refined(solution.course, rider, on, opts, None, start)
+            t1 = time.perf_counter()
+            starts["cp3"] = _solve_refined(solution.course, rider, refine_model_like(model, course, solution.course),
+                                           opts, None, start)
     else:
         cp3 = _solve_refined(course, rider, cp3_model, opts.replace(sensitivities=False), warm)
+        t1 = time.perf_counter()
         if cp3.success or cp3.status == 2:
-            starts["cp3"] = _solve_refined(course, rider, model, opts, simulate_start(course, rider, cp3.power_w,
-                                                                                      model, "cp3"))
+            starts["cp3"] = _solve_refined(course, rider, model, opts,
+                                           simulate_start(course, rider, cp3.power_w, model, "cp3"))
+    if "cp3" in starts:
+        cost["cp3"] = (time.perf_counter() - t1, starts["cp3"].nit)
+    t2 = time.perf_counter()
     starts["default"] = _solve_refined(course, rider, model, opts, warm)
+    cost["default"] = (time.perf_counter() - t2, starts["default"].nit)
     label = {"cp3": "cp3", "default": starts["default"].extras.get("warm_start", "constant")}
     times = {label[k]: (r.total_time_s if r.success else None) for k, r in starts.items()}
     ok = [k for k, r in starts.items() if r.success]
     best = min(ok, key=lambda k: starts[k].total_time_s) if ok else "default"
     result = starts[best]
     nit = cp3.nit + sum(r.nit for r in starts.values())
-    return result.replace(nit=nit, extras={"wbal_start": label[best], "wbal_start_times_s": times,
-                                           "cp3_time_s": cp3.total_time_s if cp3.success else None})
+    return result.replace(nit=nit, wall_time_s=time.perf_counter() - t0, extras={
+        "wbal_start": label[best], "wbal_start_times_s": times,
+        "wbal_start_iterations": {label[k]: c[1] for k, c in cost.items()},
+        "wbal_start_wall_s": {label[k]: c[0] for k, c in cost.items()},
+        "cp3_time_s": cp3.total_time_s if cp3.success else None, "cp3_iterations": cp3.nit})
 
 
 def refine_model_like(model: Model, course, refined) -> Model:
