@@ -93,8 +93,11 @@ def test_held_targets_under_the_realistic_model():
     plan = rideable_plan(optimum, "climb")
     assert plan.held.success and plan.held.model is model
     assert 0 < plan.kept["kept_pct"] <= 100 + 1e-6
-    again = pacing.simulate(course, rider, plan.held.power_w, model=model)
-    assert again.max_exertion <= 1 + 1e-6
+    held = plan.held  # on the refined course of the (t, W, q, E) program: the same road, more segments
+    assert held.course.length_m == pytest.approx(course.length_m, rel=1e-9)
+    again = pacing.simulate(held.course, rider, held.power_w, model=model)
+    assert again.max_exertion <= 1 + 1e-3 and again.total_time_s == pytest.approx(held.total_time_s, rel=1e-3)
+    assert len(np.unique(np.round(held.power_w, 6))) <= len(plan.table)  # one power per section
 
 
 def test_a_plan_that_is_not_an_optimum_is_held_as_its_section_means(proxy_optimum):
