@@ -157,21 +157,12 @@ def ride_calm(u0: float, d: float, m: float, p: float, f: float, k: float) -> tu
     q_e = u0 * u0 + 2.0 * d / m * (p / (u0 if u0 > 0 else r) - f - k * u0 * u0)
     gap = (math.sqrt(max(q_e, 0.0)) - r) * sign
     z = min(max(math.log(gap) if gap > 0 else z0 + target / alpha, lo), hi)
-    for _ in range(200):
+
+    def newton(z):  # G and its Newton step (dG/dz = v^2 / (v^2 + r v + e))
         g, v = big_g(z)
-        if g > 0.0:
-            hi = z
-        else:
-            lo = z
-        step = -g * (v * v + r * v + e) / (v * v) if v > 0 else -math.inf
-        if abs(step) <= 1e-15 * max(1.0, abs(z)):
-            break
-        new = z + step
-        if not lo < new < hi:
-            new = 0.5 * (lo + hi)
-            if hi - lo <= 1e-15 * max(1.0, abs(z)):
-                break
-        z = new
+        return g, (-g * (v * v + r * v + e) / (v * v) if v > 0 else -math.inf)
+
+    z = bracketed_newton(newton, z, lo, hi, increasing=True)
     v = r + sign * math.exp(z)
     return v, time(z, *smooth(v))
 
@@ -222,20 +213,39 @@ def steady_speed_windy(p: float, f: float, k: float, wh: float, wc: float):
     lo, hi = 0.0, 1.0
     while c(hi)[0] > 0.0:
         lo, hi = hi, 2.0 * hi
-    r = hi
-    for _ in range(200):
-        value, slope = c(r)
-        if value > 0.0:
-            lo = r
+
+    def newton(w):  # c decreases through its root; no Newton step where it does not
+        value, slope = c(w)
+        return value, (-value / slope if slope < 0.0 else math.nan)
+
+    return bracketed_newton(newton, hi, lo, hi, increasing=False)
+
+
+def bracketed_newton(fun, x: float, lo: float, hi: float, increasing: bool, rtol: float = 1e-15,
+                     max_iter: int = 200) -> float:
+    """The root of a monotone scalar function in [lo, hi] by Newton's method, safeguarded by bisection.
+
+    ``fun(x)`` returns (value, Newton step); a step that leaves the bracket
+    (or is nan) is replaced by bisection.  `increasing` says on which side
+    of the root the value is positive.  Stops when the step or the bracket
+    is below ``rtol max(1, |x|)``.
+    """
+    for _ in range(max_iter):
+        value, step = fun(x)
+        if (value > 0.0) == increasing:
+            hi = x
         else:
-            hi = r
-        new = r - value / slope if slope < 0.0 else 0.5 * (lo + hi)
-        if not lo < new < hi:
+            lo = x
+        tol = rtol * max(1.0, abs(x))
+        if abs(step) <= tol:
+            return x + step
+        new = x + step
+        if not lo < new < hi:  # also for a nan step
             new = 0.5 * (lo + hi)
-        if abs(new - r) <= 1e-15 * r or hi - lo <= 1e-15 * hi:
-            return new
-        r = new
-    return r
+            if hi - lo <= tol:
+                return new
+        x = new
+    return x
 
 
 def ride_windy(u0: float, d: float, m: float, p: float, f: float, k: float, wh: float, wc: float):
