@@ -48,9 +48,10 @@ import numpy as np
 
 from dataclasses import dataclass
 
-from .course import GRADE_METHODS, Course
+from .course import GRADE_METHODS, Course, check_size
 from .errors import InputError
 from .geodesy import geodesic_steps, local_east_north
+from . import limits
 from .gps import GpsTrack
 from .options import Options, option
 
@@ -73,7 +74,7 @@ HYSTERESIS_M = 5.0
 #: A course shorter than this is not a course [m].
 MIN_LENGTH_M = 1.0
 #: Shortest segment length a user may ask for [m] (0 keeps the file's points).
-MIN_SEGMENT_LENGTH_M = 1.0
+MIN_SEGMENT_LENGTH_M = limits.MIN_SEGMENT_LENGTH_M
 
 
 @dataclass(frozen=True)
@@ -110,6 +111,17 @@ class CourseOptions(Options):
         """The options of `clean_points` (None where the format's default applies)."""
         return {"segment_length_m": self.segment_length_m, "smooth_m": self.smooth_m,
                 "deadband_m": self.deadband_m, "max_grade": self.max_grade}
+
+    @property
+    def cleans_csv(self) -> bool:
+        """Whether a CSV course is cleaned (some cleaning option given)."""
+        return any(v is not None for v in self.cleaning.values())
+
+    def for_gps(self) -> dict:
+        """The options of `clean_points` for a GPS file: the defaults where None."""
+        defaults = {"segment_length_m": SEGMENT_LENGTH_M, "smooth_m": SMOOTH_M, "deadband_m": DEADBAND_M,
+                    "max_grade": MAX_GRADE}
+        return {k: defaults[k] if v is None else v for k, v in self.cleaning.items()}
 
 
 # -- counting -------------------------------------------------------------------
@@ -302,9 +314,13 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
     if not length >= MIN_LENGTH_M:
         raise InputError(f"{name}: the course is {length:.3g} m long; a course needs at least {MIN_LENGTH_M:g} m")
 
+    check_size(0, length, name=name)
     if segment_length_m:
-        s_out = split_long(s[simplify(x, y, tolerance_m)], segment_length_m)
+        corners = s[simplify(x, y, tolerance_m)]
+        check_size(int(np.maximum(1, np.ceil(np.diff(corners) / segment_length_m - 1e-9)).sum()), name=name)
+        s_out = split_long(corners, segment_length_m)
     else:
+        check_size(len(s) - 1, name=name)
         s_out = s
     s_out = np.unique(s_out)  # sorted; a step of zero length (points nanometres apart) goes
     xo, yo = np.interp(s_out, s, x), np.interp(s_out, s, y)
@@ -362,9 +378,7 @@ def fill_elevation(s_m, ele_m, name: str = "track") -> tuple[np.ndarray, int]:
     return z, missing
 
 
-def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float | None = SEGMENT_LENGTH_M,
-                      smooth_m: float | None = SMOOTH_M, deadband_m: float | None = DEADBAND_M,
-                      max_grade: float | None = MAX_GRADE, **course_kwargs) -> Course:
+def course_from_track(track: GpsTrack, *, path="track", options=None, **values) -> Course:
     """The cleaned `Course` of a GPS track (the steps of the module doc).
 
     Parameters
@@ -372,16 +386,16 @@ def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float 
     track : GpsTrack
     path : str or Path
         Named in error messages and kept in ``meta["source"]``.
-    segment_length_m, smooth_m, deadband_m, max_grade : float or None
-        See `clean_points`.
-    **course_kwargs
-        Passed to `Course` (``grade_method``).
+    options : CourseOptions or mapping, optional
+        The cleaning (defaults of this module where None); keywords change
+        fields.
 
     Raises
     ------
     InputError
         All points at one position, no elevation, a course shorter than 1 m.
     """
+    opts = CourseOptions.make(options, **values)
     keep = drop_duplicates(track.lat_deg, track.lon_deg)
     if len(keep) < 2:
         raise InputError(f"{path}: all {track.n_points} points are at the same position; a course needs two")
@@ -389,8 +403,7 @@ def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float 
     steps, _ = geodesic_steps(lat, lon)
     z, filled = fill_elevation(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep], name=str(path))
     x, y = local_east_north(lat, lon)
-    xo, yo, zo, report = clean_points(x, y, z, segment_length_m=segment_length_m, smooth_m=smooth_m,
-                                      deadband_m=deadband_m, max_grade=max_grade, name=str(path))
+    xo, yo, zo, report = clean_points(x, y, z, name=str(path), **opts.for_gps())
     report = {
         "points_read": int(track.n_points + track.points_without_position),
         "points_without_position": int(track.points_without_position),
@@ -410,4 +423,4 @@ def course_from_track(track: GpsTrack, *, path="track", segment_length_m: float 
     recorded = track.recorded_summary()
     if recorded:
         meta["recorded"] = recorded
-    return Course(xo, yo, zo, name=Path(str(path)).name, meta=meta, **course_kwargs)
+    return Course(xo, yo, zo, name=Path(str(path)).name, meta=meta, grade_method=opts.grade_method)

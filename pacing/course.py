@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import InputError
+from .limits import MAX_COORDINATE_M, MAX_ELEVATION_M, MAX_LENGTH_M, MAX_SEGMENTS
 
 GRADE_METHODS = ("report", "rise_over_run", "sine")
 
@@ -26,6 +27,65 @@ def _readonly(a) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
+
+
+def check_size(n_segments: int, length_m: float = 0.0, *, name: str = "course") -> None:
+    """`InputError` when a course has more segments or length than `pacing.limits` allows.
+
+    Called before a course is built (by the readers and the resampling), so
+    that no work is spent on a course the solvers would refuse.
+    """
+    if n_segments > MAX_SEGMENTS:
+        raise InputError(f"{name}: {n_segments:,} segments, more than the limit of {MAX_SEGMENTS:,}; "
+                         "resample it with longer segments (--segment-length)")
+    if length_m > MAX_LENGTH_M:
+        raise InputError(f"{name}: the course is {length_m / 1000:,.0f} km long, more than the limit of "
+                         f"{MAX_LENGTH_M / 1000:,.0f} km")
+
+
+def check_points(x_m, y_m, z_m, *, name: str = "course", label: Callable[[int], str] | None = None) -> None:
+    """`InputError` naming the first point that no course may have.
+
+    A point must be finite and inside the physical bounds
+    (`pacing.limits`: east and north within half the equator, elevation
+    within 10 km), and differ from the point before it, not only in
+    elevation.  The checks run without overflow (the bounds come first), so
+    the message names what is wrong, never a symptom of it.
+
+    Parameters
+    ----------
+    x_m, y_m, z_m : numpy.ndarray
+        The points [m], in order.
+    name : str
+        Named first in the message (the file).
+    label : callable, optional
+        ``label(i)`` names point i (``"row 17"`` for a CSV file); default
+        ``"point {i + 1}"``.
+    """
+    label = label or (lambda i: f"point {i + 1}")
+    columns = (("x_m", x_m, MAX_COORDINATE_M), ("y_m", y_m, MAX_COORDINATE_M), ("z_m", z_m, MAX_ELEVATION_M))
+    with np.errstate(invalid="ignore"):
+        bad = ~((np.abs(x_m) <= MAX_COORDINATE_M) & (np.abs(y_m) <= MAX_COORDINATE_M)
+                & (np.abs(z_m) <= MAX_ELEVATION_M))
+    if bad.any():
+        i = int(np.argmax(bad))
+        for key, a, limit in columns:
+            if not np.isfinite(a[i]):
+                raise InputError(f"{name}: {label(i)} has a missing or non-finite coordinate ({key} = {float(a[i])!r})")
+        for key, a, limit in columns:
+            if not abs(a[i]) <= limit:
+                raise InputError(f"{name}: {label(i)}: {key} = {a[i]:g} m is outside -{limit:,.0f}..{limit:,.0f} m")
+    dx, dy, dz = np.diff(x_m), np.diff(y_m), np.diff(z_m)
+    horiz = np.hypot(dx, dy)
+    zero = (horiz == 0) & (dz == 0)
+    if zero.any():
+        i = int(np.argmax(zero))
+        raise InputError(f"{name}: {label(i + 1)} duplicates the point before it (zero-length segment)")
+    vertical = horiz <= 1e-9 * np.abs(dz)
+    if vertical.any():
+        i = int(np.argmax(vertical))
+        raise InputError(f"{name}: {label(i + 1)} is straight above or below the point before it, "
+                         f"{abs(dz[i]):g} m up or down over {horiz[i]:.3g} m (vertical segment)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,23 +124,12 @@ class Course:
             raise InputError(f"{self.name}: x, y and z have different lengths")
         if len(arrays[0]) < 2:
             raise InputError(f"{self.name}: a course needs at least 2 points, got {len(arrays[0])}")
-        pts = np.column_stack(arrays)
-        bad = ~np.isfinite(pts).all(axis=1)
-        if bad.any():
-            raise InputError(f"{self.name}: {label(int(np.argmax(bad)))} has a missing or non-finite coordinate")
+        check_size(len(arrays[0]) - 1, name=self.name)
         if self.grade_method not in GRADE_METHODS:
             raise InputError(f"unknown grade method {self.grade_method!r}; expected one of {', '.join(GRADE_METHODS)}")
-        step = np.diff(pts, axis=0)
-        horiz = np.hypot(step[:, 0], step[:, 1])
-        dist = np.sqrt(horiz**2 + step[:, 2] ** 2)
-        zero = dist == 0
-        if zero.any():
-            i = int(np.argmax(zero))
-            raise InputError(f"{self.name}: {label(i + 1)} duplicates the point before it (zero-length segment)")
-        vertical = horiz <= 1e-9 * dist
-        if vertical.any():
-            i = int(np.argmax(vertical))
-            raise InputError(f"{self.name}: {label(i + 1)} is straight above or below the point before it (vertical segment)")
+        check_points(*arrays, name=self.name, label=label)
+        check_size(len(arrays[0]) - 1, float(np.sqrt(np.diff(arrays[0]) ** 2 + np.diff(arrays[1]) ** 2
+                                                     + np.diff(arrays[2]) ** 2).sum()), name=self.name)
         for key, a in zip(("x_m", "y_m", "z_m"), arrays):
             object.__setattr__(self, key, _readonly(a))
         object.__setattr__(self, "point_label", None)

@@ -6,38 +6,47 @@ the recorded side data (time, power, heart rate, cadence; NaN where
 missing).  Turning a track into a `Course` (duplicates, missing
 elevations, geodesy, resampling, smoothing) is `pacing.cleaning`'s job.
 
-* GPX: gpxpy.  All tracks and all their segments in order; a file without
-  track points is read as its routes.  Power, heart rate and cadence come
-  from the point's ``<extensions>``, matched on the local tag name
-  (``PowerInWatts``, ``power``, ``Watts``; ``hr``; ``cad``), whatever the
-  namespace or the wrapper element.
-* TCX: the standard library's ElementTree through defusedxml.  Every
-  ``Trackpoint`` of every activity, lap, track or course, in order;
-  trackpoints without a ``Position`` (pauses, indoor) are skipped and
-  counted.
+* GPX: every ``trkpt`` of every track segment, in order; a file without
+  track points is read as its routes (``rtept``).  Elements are matched on
+  their local name, so a namespace prefix (``<g:gpx>``) or GPX 1.0 read
+  like GPX 1.1.  Power, heart rate and cadence come from the point's
+  ``<extensions>``, matched on the local tag name (``PowerInWatts``,
+  ``power``, ``Watts``; ``hr``; ``cad``), whatever the namespace or the
+  wrapper element.
+* TCX: every ``Trackpoint`` of every activity, lap, track or course, in
+  order; trackpoints without a ``Position`` (pauses, indoor) are skipped
+  and counted.
 * FIT: fitdecode, with CRC checks.  Every ``record`` message; positions are
   semicircles, altitude ``enhanced_altitude`` or ``altitude``.
 
+Memory: XML is parsed as a stream (``iterparse``): each point is read when
+its element ends and then dropped, and the numbers go into typed arrays of
+8 bytes each, so a file takes about the memory of its points, whatever its
+size (``docs/benchmarks.md``, "Memory").  At most
+`pacing.limits.MAX_POINTS` points are read.
+
 Safety: XML is parsed by defusedxml, which refuses entity declarations and
-external references (no "billion laughs", no reading of local files); a
-GPX file goes to gpxpy only after that parse succeeded.  Every failure is an
-`InputError` with one line naming the file.
+external references (no "billion laughs", no reading of local files).
+The encoding is the one the XML declares (UTF-8, UTF-16 with its byte
+order mark, ISO-8859-1, ...), as the XML standard says.  Every failure is
+an `InputError` with one line naming the file.
 """
 from __future__ import annotations
 
 import io as _io
 import math
-import re
 import struct
-from dataclasses import dataclass
+from array import array
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
 import numpy as np
 
 from .errors import InputError
+from .limits import GPS_ELEVATION_RANGE_M, MAX_POINTS
 
 #: Elevations outside this range [m] are errors, not terrain.
-ELEVATION_RANGE_M = (-1000.0, 9000.0)
+ELEVATION_RANGE_M = GPS_ELEVATION_RANGE_M
 
 _POWER_TAGS = {"powerinwatts", "power", "watts"}
 _HR_TAGS = {"hr", "heartrate", "heartratebpm"}
@@ -71,6 +80,12 @@ class GpsTrack:
         files in a chained stream.
     points_without_position : int
         Points skipped because they had no latitude and longitude.
+    part_starts : tuple of int
+        Index of the first point of each piece (GPX: each track segment or
+        route with points; TCX: each track); ``(0,)`` when not known.
+    extra : dict of str to numpy.ndarray
+        The further fields asked for (``fields`` of `parse_gpx`), one value
+        per point.
     """
 
     lat_deg: np.ndarray
@@ -85,6 +100,8 @@ class GpsTrack:
     kind: str = "track"
     parts: int = 1
     points_without_position: int = 0
+    part_starts: tuple = (0,)
+    extra: dict = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
@@ -157,33 +174,51 @@ def _search(elements, names: set) -> float:
     return math.nan
 
 
-def _finish(path, fmt: str, rows: list, **kwargs) -> GpsTrack:
-    """Validate the rows ``(lat, lon, ele, time, power, hr, cad)`` and build the track."""
-    if not rows:
+COLUMNS = ("lat", "lon", "ele", "time", "power", "hr", "cad")
+
+
+class _Points:
+    """Columns of point values, 8 bytes a number, growing as points are read (no Python object per point)."""
+
+    def __init__(self, path, extra=()):
+        self.path = path
+        self.cols = {k: array("d") for k in COLUMNS + tuple(extra)}
+        self.n = 0
+
+    def add(self, values: dict) -> None:
+        if self.n >= MAX_POINTS:
+            raise InputError(f"{self.path}: more than {MAX_POINTS:,} points, the limit of a course or ride file")
+        for key, col in self.cols.items():
+            col.append(values.get(key, math.nan))
+        self.n += 1
+
+
+def _finish(path, fmt: str, points: _Points, extra=(), **kwargs) -> GpsTrack:
+    """Validate the points and build the track (the columns become read-only arrays without a copy)."""
+    if not points.n:
         raise InputError(f"{path}: no points with a position in this {fmt.upper()} file")
-    a = np.array(rows, dtype=float).reshape(len(rows), 7)
-    lat, lon, ele = a[:, 0], a[:, 1], a[:, 2]
+    cols = {}
+    for key, col in points.cols.items():
+        a = np.frombuffer(col, dtype=float) if len(col) else np.empty(0)
+        a.setflags(write=False)
+        cols[key] = a
+    lat, lon, ele = cols["lat"], cols["lon"], cols["ele"]
     bad = ~(np.isfinite(lat) & np.isfinite(lon) & (np.abs(lat) <= 90) & (np.abs(lon) <= 180))
     if bad.any():
         i = int(np.argmax(bad))
         raise InputError(f"{path}: point {i + 1}: latitude {lat[i]:g}, longitude {lon[i]:g} is not a position on earth")
     lo, hi = ELEVATION_RANGE_M
-    bad = np.isfinite(ele) & ((ele < lo) | (ele > hi))
+    with np.errstate(invalid="ignore"):
+        bad = np.isfinite(ele) & ((ele < lo) | (ele > hi))
     if bad.any():
         i = int(np.argmax(bad))
         raise InputError(f"{path}: point {i + 1}: elevation {ele[i]:g} m is outside {lo:g}..{hi:g} m")
-    cols = [np.ascontiguousarray(a[:, k]) for k in range(7)]
-    for c in cols:
-        c.setflags(write=False)
-    return GpsTrack(*cols, format=fmt, **kwargs)
+    return GpsTrack(*(cols[k] for k in COLUMNS), format=fmt, extra={k: cols[k] for k in extra}, **kwargs)
 
 
 # -- XML ------------------------------------------------------------------------
-_ENCODING = re.compile(rb"""^\s*<\?xml[^>]*?encoding\s*=\s*["']([A-Za-z0-9._-]+)["']""")
-
-
-def parse_xml(data: bytes, path, what: str = "XML"):
-    """The root element of `data`, parsed without entities or external references.
+def _iterparse(data: bytes, path, what: str):
+    """``(event, element)`` of a streaming parse without entities or external references.
 
     Raises
     ------
@@ -195,7 +230,8 @@ def parse_xml(data: bytes, path, what: str = "XML"):
     import defusedxml.ElementTree as DET
 
     try:
-        return DET.fromstring(data, forbid_dtd=False, forbid_entities=True, forbid_external=True)
+        yield from DET.iterparse(_io.BytesIO(data), events=("start", "end"), forbid_dtd=False,
+                                 forbid_entities=True, forbid_external=True)
     except defusedxml.DefusedXmlException as exc:
         raise InputError(f"{path}: refused: {what} with an entity declaration or external reference "
                          f"({type(exc).__name__})") from None
@@ -205,60 +241,88 @@ def parse_xml(data: bytes, path, what: str = "XML"):
         raise InputError(f"{path}: unreadable {what} ({_one_line(exc)})") from None
 
 
-def _xml_text(data: bytes, path) -> str:
-    """`data` decoded by its XML declaration's encoding (default UTF-8)."""
-    m = _ENCODING.match(data[:1024])
-    encoding = m.group(1).decode("ascii") if m else "utf-8"
-    if encoding.lower().replace("_", "-") in ("utf-8", "utf8"):
-        encoding = "utf-8-sig"
-    try:
-        return data.decode(encoding)
-    except LookupError:
-        raise InputError(f"{path}: unknown XML encoding {encoding!r}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not valid {encoding} text (byte {exc.start})") from None
-    except (UnicodeError, ValueError, TypeError) as exc:  # odd codecs (idna, ...) fail in their own ways
-        raise InputError(f"{path}: not valid {encoding} text ({_one_line(exc)})") from None
+def _fields(el, fields: dict | None) -> dict:
+    return {key: _search([el], names) for key, names in (fields or {}).items()}
 
 
 # -- GPX ------------------------------------------------------------------------
-def parse_gpx(data: bytes, path="track.gpx") -> GpsTrack:
-    """Read GPX bytes (see the module doc for what is read)."""
-    import gpxpy
-    import gpxpy.gpx
+def _gpx_point(el, path, k: int, fields: dict | None) -> dict:
+    values = {}
+    for key in ("lat", "lon"):
+        text = el.get(key)
+        try:
+            values[key] = float(text)
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: malformed GPX (point {k}: {key} {text!r} is not a number)") from None
+    ext = []
+    for child in el:
+        tag = _local(child.tag)
+        if tag == "ele":
+            values["ele"] = _number(child.text)
+        elif tag == "time":
+            values["time"] = _posix(child.text)
+        elif tag == "extensions":
+            ext.append(child)
+    values["power"], values["hr"], values["cad"] = (_search(ext, tags) for tags in (_POWER_TAGS, _HR_TAGS, _CAD_TAGS))
+    if fields:
+        values.update({key: _search(ext, names) for key, names in fields.items()})
+    return values
 
-    root = parse_xml(data, path, "GPX")  # safety gate: gpxpy only sees XML that passed defusedxml
-    if _local(root.tag) != "gpx":
-        raise InputError(f"{path}: XML root element is <{_local(root.tag)}>, not <gpx>")
-    text = _xml_text(data, path)
-    try:
-        gpx = gpxpy.parse(text)
-    except gpxpy.gpx.GPXException as exc:
-        raise InputError(f"{path}: malformed GPX ({_one_line(exc)})") from None
-    except (ValueError, TypeError, AttributeError, IndexError, KeyError, OverflowError, RecursionError) as exc:
-        raise InputError(f"{path}: malformed GPX ({_one_line(exc)})") from None
 
-    pieces = [seg.points for trk in gpx.tracks for seg in trk.segments if seg.points]
-    kind = "track"
-    if not pieces:
-        pieces = [rte.points for rte in gpx.routes if rte.points]
-        kind = "route"
-    if not pieces:
+def parse_gpx(data: bytes, path="track.gpx", fields: dict | None = None) -> GpsTrack:
+    """Read GPX bytes (see the module doc for what is read).
+
+    Parameters
+    ----------
+    data : bytes
+    path : str or Path
+        Named in messages.
+    fields : dict of str to set of str, optional
+        Further recorded numbers to read, each under the local tag names
+        (lower case) to look for in a point's ``<extensions>`` (a ride's
+        ``speed``, say); they land in ``GpsTrack.extra``.
+    """
+    extra = tuple(fields or ())
+    track, route = _Points(path, extra), _Points(path, extra)
+    starts = {"trkseg": [], "rte": []}
+    names = {"trk": None, "rte": None, "gpx": None}
+    stack, elements = [], []
+    for event, el in _iterparse(data, path, "GPX"):
+        if event == "start":
+            tag = _local(el.tag)
+            if not stack and tag != "gpx":
+                raise InputError(f"{path}: XML root element is <{tag}>, not <gpx>")
+            if tag in starts and stack and stack[-1] == ("trk" if tag == "trkseg" else "gpx"):
+                starts[tag].append((track if tag == "trkseg" else route).n)
+            stack.append(tag)
+            elements.append(el)
+            continue
+        tag = stack.pop()
+        elements.pop()
+        parent = stack[-1] if stack else None
+        if tag == "trkpt" and parent == "trkseg":
+            track.add(_gpx_point(el, path, track.n + 1, fields))
+        elif tag == "rtept" and parent == "rte":
+            route.add(_gpx_point(el, path, route.n + 1, fields))
+        elif tag == "name" and el.text and el.text.strip():
+            owner = "gpx" if parent == "metadata" else parent
+            if owner in names and names[owner] is None:
+                names[owner] = " ".join(el.text.split())
+            continue
+        else:
+            if tag in ("trkseg", "rte", "trk") and elements:
+                elements[-1].remove(el)
+            continue
+        elements[-1].remove(el)  # the point is read: drop its element
+    if stack:  # pragma: no cover - the parser raises on an unclosed document
+        raise InputError(f"{path}: malformed or truncated GPX")
+    kind, points, key = ("track", track, "trkseg") if track.n else ("route", route, "rte")
+    if not points.n:
         raise InputError(f"{path}: no track or route points in this GPX file")
-    rows = []
-    for points in pieces:
-        for p in points:
-            ext = getattr(p, "extensions", None) or []
-            rows.append((
-                _number(p.latitude), _number(p.longitude), _number(p.elevation), _posix(p.time),
-                _search(ext, _POWER_TAGS), _search(ext, _HR_TAGS), _search(ext, _CAD_TAGS),
-            ))
-    name = None
-    for candidate in [t.name for t in gpx.tracks] + [r.name for r in gpx.routes] + [gpx.name]:
-        if candidate and candidate.strip():
-            name = " ".join(candidate.split())
-            break
-    return _finish(path, "gpx", rows, name=name, kind=kind, parts=len(pieces))
+    part_starts = tuple(sorted({s for s in starts[key] if s < points.n}))
+    name = names["trk"] or names["rte"] or names["gpx"]
+    return _finish(path, "gpx", points, extra, name=name, kind=kind, parts=len(part_starts),
+                   part_starts=part_starts)
 
 
 # -- TCX ------------------------------------------------------------------------
@@ -269,46 +333,64 @@ def _child(el, name):
     return None
 
 
-def parse_tcx(data: bytes, path="track.tcx") -> GpsTrack:
-    """Read TCX bytes (see the module doc for what is read)."""
-    root = parse_xml(data, path, "TCX")
-    if _local(root.tag) != "TrainingCenterDatabase":
-        raise InputError(f"{path}: XML root element is <{_local(root.tag)}>, not <TrainingCenterDatabase>")
-    rows, skipped, tracks, name = [], 0, 0, None
-    for el in root.iter():
-        tag = _local(el.tag)
-        if tag == "Track":
-            tracks += 1
-        elif name is None and tag in ("Id", "Name") and el.text and el.text.strip():
+def parse_tcx(data: bytes, path="track.tcx", fields: dict | None = None) -> GpsTrack:
+    """Read TCX bytes (see the module doc for what is read).
+
+    `fields` as in `parse_gpx`, looked for anywhere under a ``Trackpoint``
+    (``DistanceMeters`` is a child, ``Speed`` sits in the ``TPX`` extension).
+    """
+    extra = tuple(fields or ())
+    points = _Points(path, extra)
+    skipped, name, starts = 0, None, []
+    stack, elements = [], []
+    for event, el in _iterparse(data, path, "TCX"):
+        if event == "start":
+            tag = _local(el.tag)
+            if not stack and tag != "TrainingCenterDatabase":
+                raise InputError(f"{path}: XML root element is <{tag}>, not <TrainingCenterDatabase>")
+            if tag == "Track":
+                starts.append(points.n)
+            stack.append(tag)
+            elements.append(el)
+            continue
+        tag = stack.pop()
+        elements.pop()
+        if name is None and tag in ("Id", "Name") and el.text and el.text.strip():
             name = " ".join(el.text.split())
-        elif tag == "Trackpoint":
-            pos = _child(el, "Position")
-            if pos is None:
-                skipped += 1
-                continue
-            lat_el, lon_el = _child(pos, "LatitudeDegrees"), _child(pos, "LongitudeDegrees")
-            if lat_el is None or lon_el is None:
-                skipped += 1
-                continue
-            alt, t, hr, cad, ext = (_child(el, k) for k in ("AltitudeMeters", "Time", "HeartRateBpm", "Cadence",
-                                                             "Extensions"))
+        if tag != "Trackpoint":
+            if tag in ("Track", "Lap", "Activity", "Course") and elements:
+                elements[-1].remove(el)
+            continue
+        pos = _child(el, "Position")
+        lat_el = _child(pos, "LatitudeDegrees") if pos is not None else None
+        lon_el = _child(pos, "LongitudeDegrees") if pos is not None else None
+        if lat_el is None or lon_el is None:
+            skipped += 1
+        else:
             lat, lon = _number(lat_el.text), _number(lon_el.text)
             if not (math.isfinite(lat) and math.isfinite(lon)):
-                raise InputError(f"{path}: trackpoint {len(rows) + skipped + 1}: latitude {lat_el.text!r}, "
+                raise InputError(f"{path}: trackpoint {points.n + skipped + 1}: latitude {lat_el.text!r}, "
                                  f"longitude {lon_el.text!r} are not numbers")
-            rows.append((
-                lat, lon,
-                _number(alt.text) if alt is not None else math.nan,
-                _posix(t.text) if t is not None else math.nan,
-                _search([ext], _POWER_TAGS) if ext is not None else math.nan,
-                _search([hr], {"value"}) if hr is not None else math.nan,
-                _number(cad.text) if cad is not None else math.nan,
-            ))
-    if not rows:
+            alt, t, hr, cad, ext = (_child(el, k) for k in ("AltitudeMeters", "Time", "HeartRateBpm", "Cadence",
+                                                             "Extensions"))
+            values = {
+                "lat": lat, "lon": lon,
+                "ele": _number(alt.text) if alt is not None else math.nan,
+                "time": _posix(t.text) if t is not None else math.nan,
+                "power": _search([ext], _POWER_TAGS) if ext is not None else math.nan,
+                "hr": _search([hr], {"value"}) if hr is not None else math.nan,
+                "cad": _number(cad.text) if cad is not None else math.nan,
+            }
+            values.update(_fields(el, fields))
+            points.add(values)
+        if elements:
+            elements[-1].remove(el)
+    if not points.n:
         what = f"{skipped} trackpoints, none with a position" if skipped else "no trackpoints"
         raise InputError(f"{path}: {what} in this TCX file")
-    return _finish(path, "tcx", rows, name=name, kind="trackpoints", parts=max(tracks, 1),
-                   points_without_position=skipped)
+    part_starts = tuple(sorted({s for s in starts if s < points.n})) or (0,)
+    return _finish(path, "tcx", points, extra, name=name, kind="trackpoints", parts=max(len(starts), 1),
+                   points_without_position=skipped, part_starts=part_starts)
 
 
 # -- FIT ------------------------------------------------------------------------
@@ -329,13 +411,15 @@ def parse_fit(data: bytes, path="track.fit") -> GpsTrack:
     """Read FIT bytes (see the module doc for what is read)."""
     import fitdecode
 
-    rows, skipped, files = [], 0, 0
+    points = _Points(path)
+    skipped, files, starts = 0, 0, []
     try:
         with fitdecode.FitReader(_io.BytesIO(data), check_crc=fitdecode.CrcCheck.RAISE,
                                  error_handling=fitdecode.ErrorHandling.RAISE) as fit:
             for frame in fit:
                 if isinstance(frame, fitdecode.FitHeader):
                     files += 1
+                    starts.append(points.n)
                     continue
                 if not isinstance(frame, fitdecode.FitDataMessage) or frame.name != "record":
                     continue
@@ -344,12 +428,13 @@ def parse_fit(data: bytes, path="track.fit") -> GpsTrack:
                 if not (math.isfinite(lat) and math.isfinite(lon)):
                     skipped += 1
                     continue
-                rows.append((
-                    lat * _SEMICIRCLE_DEG, lon * _SEMICIRCLE_DEG,
-                    _fit_number(frame, "enhanced_altitude", "altitude"),
-                    _posix(frame.get_value("timestamp", fallback=None)),
-                    _fit_number(frame, "power"), _fit_number(frame, "heart_rate"), _fit_number(frame, "cadence"),
-                ))
+                points.add({
+                    "lat": lat * _SEMICIRCLE_DEG, "lon": lon * _SEMICIRCLE_DEG,
+                    "ele": _fit_number(frame, "enhanced_altitude", "altitude"),
+                    "time": _posix(frame.get_value("timestamp", fallback=None)),
+                    "power": _fit_number(frame, "power"), "hr": _fit_number(frame, "heart_rate"),
+                    "cad": _fit_number(frame, "cadence"),
+                })
     except fitdecode.FitEOFError as exc:
         raise InputError(f"{path}: truncated FIT file ({_one_line(exc)})") from None
     except fitdecode.FitCRCError as exc:
@@ -360,57 +445,9 @@ def parse_fit(data: bytes, path="track.fit") -> GpsTrack:
             NotImplementedError, AssertionError) as exc:
         # fitdecode checks some invariants of the stream with assert (found by tests/test_fuzz_readers.py)
         raise InputError(f"{path}: malformed FIT file ({_one_line(exc)})") from None
-    if not rows:
+    if not points.n:
         what = f"{skipped} records, none with a position" if skipped else "no records"
         raise InputError(f"{path}: {what} in this FIT file")
-    return _finish(path, "fit", rows, name=None, kind="records", parts=max(files, 1),
-                   points_without_position=skipped)
-
-
-# -- more side data (ride files) -------------------------------------------------
-def point_fields(data: bytes, path, fmt: str, fields: dict) -> dict:
-    """Further recorded numbers of the points `parse_gpx` / `parse_tcx` keep, in their order.
-
-    Used by `pacing.ride.read_ride` for the device's distance and speed,
-    which a `GpsTrack` does not hold.
-
-    Parameters
-    ----------
-    data : bytes
-        The bytes given to `parse_gpx` or `parse_tcx` (call that first: it
-        is the safety gate and the validation).
-    path : str or Path
-        For messages.
-    fmt : str
-        ``"gpx"`` or ``"tcx"``.
-    fields : dict of str to set of str
-        For each output name, the local tag names (lower case) to look for:
-        under a GPX point's ``<extensions>``; anywhere under a TCX
-        ``Trackpoint`` (``DistanceMeters`` is a child, ``Speed`` sits in the
-        ``TPX`` extension).
-
-    Returns
-    -------
-    dict of str to numpy.ndarray
-        One array per field, one value per point of the track; NaN where absent.
-    """
-    if fmt == "gpx":
-        import gpxpy
-
-        parse_xml(data, path, "GPX")  # the defusedxml gate, here too: never feed gpxpy unchecked bytes
-        gpx = gpxpy.parse(_xml_text(data, path))
-        pieces = [seg.points for trk in gpx.tracks for seg in trk.segments if seg.points]
-        if not pieces:
-            pieces = [rte.points for rte in gpx.routes if rte.points]
-        points = [getattr(p, "extensions", None) or [] for piece in pieces for p in piece]
-    elif fmt == "tcx":
-        points = []
-        for el in parse_xml(data, path, "TCX").iter():
-            if _local(el.tag) == "Trackpoint":
-                pos = _child(el, "Position")
-                if pos is not None and _child(pos, "LatitudeDegrees") is not None \
-                        and _child(pos, "LongitudeDegrees") is not None:
-                    points.append([el])
-    else:
-        raise InputError(f"{path}: no point fields for format {fmt!r}; expected 'gpx' or 'tcx'")
-    return {key: np.array([_search(p, names) for p in points], dtype=float) for key, names in fields.items()}
+    part_starts = tuple(sorted({s for s in starts if s < points.n})) or (0,)
+    return _finish(path, "fit", points, name=None, kind="records", parts=max(files, 1),
+                   points_without_position=skipped, part_starts=part_starts)

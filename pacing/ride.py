@@ -65,16 +65,12 @@ def read_ride(path: str | Path):
 
     from . import gps
     from .geodesy import geodesic_steps
-    from .io import read_bytes, read_track
+    from .io import read_track
 
-    track = read_track(path)  # every check of the file, and the points
+    # every check of the file, the points, and the device's distance and speed in one pass
+    track = read_track(path, fields={"distance_m": _DISTANCE_TAGS, "speed_ms": _SPEED_TAGS})
     n, fmt = track.n_points, track.format
-    if fmt in ("gpx", "tcx"):
-        extra = gps.point_fields(read_bytes(path), path, fmt, {"distance_m": _DISTANCE_TAGS, "speed_ms": _SPEED_TAGS})
-        if any(len(v) != n for v in extra.values()):  # the two walks over the file disagree: a bug, not the file
-            raise RuntimeError(f"{path}: point_fields found {len(extra['distance_m'])} points, the reader {n}")
-    else:
-        extra = {"distance_m": np.full(n, np.nan), "speed_ms": np.full(n, np.nan)}
+    extra = {key: track.extra.get(key, np.full(n, np.nan)) for key in ("distance_m", "speed_ms")}
 
     t = np.asarray(track.time_s, dtype=float)
     timed = np.isfinite(t)

@@ -8,6 +8,7 @@ import numpy as np
 from .course import Course
 from .errors import InputError
 from .fatigue import cumulative_exertion, rider_exertion_rate
+from .limits import MAX_POWER_W
 from .physics import rider_speed
 from .result import Result
 from .rider import Rider
@@ -32,8 +33,9 @@ def simulate(course: Course, rider: Rider, power_w, *, model=None) -> Result:
     Raises
     ------
     InputError
-        Wrong number of powers, a NaN or negative power, power at or above
-        Pm, or a segment where the rider would stop.
+        Wrong number of powers, a NaN or negative power, power above
+        `pacing.limits.MAX_POWER_W` or (with the report's fatigue) at or
+        above Pm, or a segment where the rider would stop.
     """
     t0 = time.perf_counter()
     n = course.n_segments
@@ -42,6 +44,7 @@ def simulate(course: Course, rider: Rider, power_w, *, model=None) -> Result:
         power = np.full(n, float(power))
     if power.shape != (n,):
         raise InputError(f"power has {power.size} values but the course {course.name!r} has {n} segments")
+    check_array(power, "power_w", low=0, high=MAX_POWER_W)
     if model is None or model.is_report:
         speed = rider_speed(power, course.grade, rider)
         t = course.distance_m / speed

@@ -24,7 +24,11 @@ def read_wind_csv(path, n_segments: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-segment wind from a CSV with header ``wind_speed_ms,wind_from_deg`` (one row a segment)."""
     from .io import read_number_table
 
-    table = read_number_table(path, WIND_HEADER, what="wind file", max_rows=n_segments)
+    from .model import MAX_WIND_MS
+
+    table = read_number_table(path, WIND_HEADER, what="wind file", max_rows=n_segments,
+                              bounds={"wind_speed_ms": (0.0, MAX_WIND_MS, "m/s"),
+                                      "wind_from_deg": (-360.0, 720.0, "deg")})
     if len(table) != n_segments:
         count = f"more than {n_segments}" if len(table) > n_segments else str(len(table))
         raise InputError(f"{path}: {count} rows of wind for a course of {n_segments} segments")

@@ -135,8 +135,9 @@ def test_missing_power_file(capsys, tmp_path):
 
 @pytest.mark.parametrize("power, needles", [
     ("1300", ["segment 1", "maximum power 1234 W"]),
-    ("-5", ["segment 1", "non-negative"]),
-    ("nan", ["segment 1", "finite"]),
+    ("-5", ["--power must be in [0, 5000] W, got -5.0"]),
+    ("nan", ["--power must be a finite number"]),
+    ("1e308", ["--power must be in [0, 5000] W"]),  # was "the rider would stop", after a RuntimeWarning
     ("0", ["segment 1", "would stop"]),  # the first segment climbs
 ])
 def test_bad_scalar_power(capsys, tmp_path, power, needles):

@@ -134,8 +134,13 @@ def test_from_profile_errors():
     ([0, 1], [0, 1], [0], r"^c: x, y and z have different lengths$"),
     ([0, 1, 1], [0, 0, 0], [0, 1, 1], r"^c: point 3 duplicates the point before it"),
     ([0, 1, 1], [0, 0, 0], [0, 1, 5], r"^c: point 3 is straight above or below the point before it"),
-    ([0, 1, np.nan], [0, 0, 0], [0, 1, 5], r"^c: point 3 has a missing or non-finite coordinate$"),
-    ([0, 1, 2], [0, np.inf, 0], [0, 1, 5], r"^c: point 2 has a missing or non-finite coordinate$"),
+    ([0, 1, np.nan], [0, 0, 0], [0, 1, 5], r"^c: point 3 has a missing or non-finite coordinate \(x_m = nan\)$"),
+    ([0, 1, 2], [0, np.inf, 0], [0, 1, 5], r"^c: point 2 has a missing or non-finite coordinate \(y_m = inf\)$"),
+    # the first bad point, whichever its column
+    ([0, 1, 2], [0, 0, np.nan], [0, np.inf, 5], r"^c: point 2 has a missing or non-finite coordinate \(z_m = inf\)$"),
+    # physical bounds come before any arithmetic: a 1e308 m step is what it is, never a "vertical segment"
+    ([0, 1e308, 2], [0, 0, 0], [0, 1, 5], r"^c: point 2: x_m = 1e\+308 m is outside -20,037,508..20,037,508 m$"),
+    ([0, 1, 2], [0, 0, 0], [0, 1, 10_001], r"^c: point 3: z_m = 10001 m is outside -10,000..10,000 m$"),
 ])
 def test_course_validation_names_the_point(x, y, z, msg):
     with pytest.raises(InputError, match=msg):
