@@ -104,15 +104,62 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import DRIVETRAIN_EFFICIENCY, WHEEL_INERTIA_KG_M2, WHEEL_RADIUS_M
 from .errors import InputError
+from .limits import MAX_POWER_W
+from .options import Options, option
 
 #: Drivetrain efficiency of Martin et al. (1998) [-], as in `pacing.model.Model.realistic`.
-EFFICIENCY = 0.976
-#: Moment of inertia of both wheels [kg m^2] and tyre radius [m], Martin et al. (1998).
-WHEEL_INERTIA_KG_M2 = 0.14
-WHEEL_RADIUS_M = 0.311
+EFFICIENCY = DRIVETRAIN_EFFICIENCY
+#: Shortest window [m]: at least a dozen samples of a 1 Hz ride at 15 m/s.
+MIN_WINDOW_M = 200.0
+#: Most windows of a fit: the jackknife refits once per window, so the work grows with their square.
+MAX_WINDOWS = 500
 
 _SPEED_SOURCES = ("auto", "device", "distance")
+
+
+@dataclass(frozen=True)
+class CalibrationOptions(Options):
+    """The numbers of a calibration (`fit_cda_crr`), each with its physical bounds.
+
+    ``pacing calibrate`` derives its flags from the fields with one
+    (``--mass``, ``--fit-mass``, ``--window``, ``--efficiency``,
+    ``--temperature``, ``--rho``); the others are the step filters and the
+    physics of `fit_cda_crr`.
+    """
+
+    label = "calibration option"
+
+    mass_kg: float | None = option(None, "total mass of rider and bicycle (with --fit-mass: the start)",
+                                   kind="float", unit="kg", low=10, high=300, flag="--mass")
+    fit_mass: bool = option(False, "fit the mass too (what is fitted is mass / power-meter scale)")
+    window_m: float = option(1000.0, "windows with their own elevation offset", unit="m", low=MIN_WINDOW_M,
+                             high=100_000, flag="--window")
+    efficiency: float = option(EFFICIENCY, "drivetrain efficiency; 1 for a hub power meter", unit="-", low=0.5,
+                               high=1.0)
+    temperature_c: float | None = option(None, "air temperature at the start, for the air density (default: "
+                                         "the standard atmosphere's)", kind="float", unit="deg C", low=-60,
+                                         high=60, flag="--temperature")
+    rho_kg_m3: float | None = option(None, "a constant air density instead", kind="float", unit="kg/m^3",
+                                     low=0.3, high=2.0, flag="--rho")
+    min_speed_ms: float = option(2.5, "steps slower than this are left out", unit="m/s", low=0, high=20, flag="")
+    min_power_w: float = option(20.0, "steps below this power (coasting) are left out", unit="W", low=0,
+                                high=1000, flag="")
+    max_dt_s: float | None = option(None, "steps longer than this are left out (default 4 median steps, "
+                                    "at least 5 s)", kind="float", unit="s", low=0.1, high=3600, flag="")
+    max_power_w: float = option(2000.0, "steps above this power (spikes) are left out", unit="W", low=100,
+                                high=MAX_POWER_W, flag="")
+    max_accel_ms2: float = option(2.0, "steps accelerating beyond +- this are left out", unit="m/s^2", low=0.1,
+                                  high=20, flag="")
+    max_grade: float = option(0.3, "steps whose elevation changes more than this grade are left out", unit="-",
+                              low=0.01, high=1.0, flag="")
+    speed_window_s: float = option(4.0, "span of the central difference of the distance", unit="s", low=0.5,
+                                   high=60, flag="")
+    wheel_inertia_kg_m2: float = option(WHEEL_INERTIA_KG_M2, "both wheels' moment of inertia", unit="kg m^2",
+                                        low=0, high=1.0, flag="")
+    wheel_radius_m: float = option(WHEEL_RADIUS_M, "tyre radius", unit="m", low=0.1, high=1.0, flag="")
+    g_ms2: float = option(9.81, "gravitational acceleration", unit="m/s^2", low=1.0, high=30.0, flag="")
 
 
 @dataclass(frozen=True)
@@ -246,7 +293,8 @@ def fit_cda_crr(ride, mass_kg: float, *, fit_mass: bool = False, rho_kg_m3: floa
         reaches the rear wheel (0.976 [2]_ for a crank or pedal meter; 1 for
         a hub).
     window_m : float
-        Length of the windows, each with its own offset [m] (module doc).
+        Length of the windows, each with its own offset [m] (module doc);
+        at least `MIN_WINDOW_M`, and at most `MAX_WINDOWS` of them.
     trim : float
         Windows whose residual RMS exceeds `trim` times the median are
         dropped and the fit repeated; ``inf`` keeps every window.
@@ -276,8 +324,9 @@ def fit_cda_crr(ride, mass_kg: float, *, fit_mass: bool = False, rho_kg_m3: floa
     Raises
     ------
     InputError
-        A bad parameter, a ride without the columns, or too few usable
-        samples (fewer than 2 windows).
+        A parameter outside its bounds (`CalibrationOptions`), a ride
+        without the columns, or too few usable samples (fewer than 2
+        windows), or more than `MAX_WINDOWS` windows.
 
     References
     ----------
@@ -293,6 +342,13 @@ def fit_cda_crr(ride, mass_kg: float, *, fit_mass: bool = False, rho_kg_m3: floa
     """
     from scipy.optimize import least_squares
 
+    CalibrationOptions(mass_kg=mass_kg, fit_mass=fit_mass, rho_kg_m3=rho_kg_m3, temperature_c=temperature_c,
+                       efficiency=efficiency, window_m=window_m, min_speed_ms=min_speed_ms, min_power_w=min_power_w,
+                       max_dt_s=max_dt_s, max_power_w=max_power_w, max_accel_ms2=max_accel_ms2,
+                       max_grade=max_grade, speed_window_s=speed_window_s, wheel_inertia_kg_m2=wheel_inertia_kg_m2,
+                       wheel_radius_m=wheel_radius_m, g_ms2=g_ms2)  # every number within its bounds
+    if mass_kg is None:
+        raise InputError("calibration option mass_kg must be given (--mass)")
     if isinstance(trim, bool) or not isinstance(trim, (int, float)) or not trim > 1:
         raise InputError(f"trim must be a number above 1, got {trim!r}")
     bounds = {"cda_bounds": cda_bounds, "crr_bounds": crr_bounds, "mass_bounds": mass_bounds}
@@ -308,14 +364,16 @@ def fit_cda_crr(ride, mass_kg: float, *, fit_mass: bool = False, rho_kg_m3: floa
                      max_power_w=max_power_w, max_accel_ms2=max_accel_ms2, max_grade=max_grade,
                      speed_source=speed_source, speed_window_s=speed_window_s,
                      wheel_inertia_kg_m2=wheel_inertia_kg_m2, wheel_radius_m=wheel_radius_m, g_ms2=g_ms2)
-    if isinstance(window_m, bool) or not isinstance(window_m, (int, float)) or not (
-            math.isfinite(window_m) and window_m > 0):
-        raise InputError(f"window_m must be a positive finite number, got {window_m!r}")
     notes = list(steps["notes"])
     windows = _windows(steps, window_m)
     if len(windows) < 2:
         raise InputError(f"{steps['name']}: only {len(windows)} window(s) of {window_m:g} m of usable samples; "
                          "a fit needs at least 2")
+    if len(windows) > MAX_WINDOWS:
+        used_m = float(sum(steps["r"][a:b].sum() for a, b in windows))
+        raise InputError(f"{steps['name']}: {len(windows)} windows of {window_m:g} m, more than the "
+                         f"{MAX_WINDOWS} a fit takes; choose a window of at least "
+                         f"{math.ceil(used_m / MAX_WINDOWS / 100) * 100:g} m")
     blocks = [_block(steps, a, b) for a, b in windows]
 
     # -- unknowns: x = (c_wA, c_r[, m]); residual of the centred windows --------------

@@ -53,6 +53,9 @@ MIN_DELTA_P_W = 1.0
 #: Most power levels the heuristic may tabulate: segments x (0.95 Pm - initial power) / deltaP.
 #: Each level keeps five floats (power, time, gain, exertion, cap), so this is 400 MB.
 MAX_HEURISTIC_LEVELS = 10_000_000
+#: Most levels x loops of a heuristic run: each loop accepts at most one step per level.  The
+#: report's proxy (1,000 segments, deltaP 10 W) has about 80,000 levels, so any loop count is allowed.
+MAX_HEURISTIC_WORK = 2e9
 
 # -- batch and the web ------------------------------------------------------------
 #: Most cases of a batch manifest: a guard against a sweep with a typo (step 0.001 instead of 10).

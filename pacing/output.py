@@ -1,12 +1,17 @@
 """Atomic file output: write to a temporary file beside the target, then rename.
 
 A crash or Ctrl-C never leaves a half-written file where a finished one is
-expected, and never destroys the previous version.
+expected, and never destroys the previous version.  The temporary file is
+``.<target name>.pacing-<8 random characters>.tmp`` beside the target, so
+that a process killed with SIGKILL leaves only files that `stale_temporaries`
+recognises as its own: a tidy-up removes those and never a file of the
+user's that merely looks like a temporary one.
 """
 from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 
@@ -17,10 +22,31 @@ os.umask(_UMASK)
 FILE_MODE = 0o666 & ~_UMASK
 
 
+#: The part of a temporary file's name between the target's name and the random characters.
+TEMP_TAG = ".pacing-"
+
+
+def stale_temporaries(folder: str | Path, target: str) -> list[Path]:
+    """The temporary files `write_bytes_atomic` left in `folder` for targets whose names match `target`.
+
+    Parameters
+    ----------
+    folder : path
+    target : str
+        A regular expression that the whole target name must match
+        (``r"[0-9a-f]{12}\\.json"``).
+    """
+    pattern = re.compile(rf"\.(?:{target}){re.escape(TEMP_TAG)}[a-z0-9_]{{8}}\.tmp")
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.iterdir() if pattern.fullmatch(p.name) and p.is_file() and not p.is_symlink())
+
+
 def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_TAG}", suffix=".tmp", dir=path.parent)
     try:
         if hasattr(os, "fchmod"):  # POSIX (Windows has no modes to fix)
             os.fchmod(fd, FILE_MODE)

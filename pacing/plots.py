@@ -24,6 +24,14 @@ function                   figure
 
 `save_figures` writes them all as PNG (and SVG), each file atomically.
 
+Nothing is written outside the output folder: matplotlib keeps a font
+cache in its configuration folder (``~/.cache/matplotlib`` by default), so
+unless the user has chosen one with ``MPLCONFIGDIR``, the first figure of
+a process points matplotlib at a private temporary folder
+(`tempfile.mkdtemp`: unique, mode 0700), removed when the process ends
+(`matplotlib_home`).  That costs a font scan of a fraction of a second per
+process; a user who wants the cache kept sets ``MPLCONFIGDIR``.
+
 Per-segment quantities are drawn as steps over the segment (the model's
 power, speed and time are constant on a segment); exertion and elevation
 are point values at segment ends and are drawn as lines.
@@ -35,7 +43,12 @@ References
 """
 from __future__ import annotations
 
+import atexit
 import io
+import os
+import shutil
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -51,7 +64,25 @@ _ELEVATION_COLOUR = "0.55"
 
 
 # -- helpers ----------------------------------------------------------------
+def matplotlib_home() -> str | None:
+    """The folder matplotlib may write to: the user's ``MPLCONFIGDIR``, or a private temporary one.
+
+    Called before matplotlib is first imported by pacing.  When matplotlib
+    was already imported (by a notebook, say), its configuration is its
+    user's and is left alone (returns None).
+    """
+    if os.environ.get("MPLCONFIGDIR"):
+        return os.environ["MPLCONFIGDIR"]
+    if "matplotlib" in sys.modules:
+        return None
+    folder = tempfile.mkdtemp(prefix="pacing-matplotlib-")
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    os.environ["MPLCONFIGDIR"] = folder
+    return folder
+
+
 def _figure(figsize, **kwargs):
+    matplotlib_home()
     from matplotlib.figure import Figure
 
     return Figure(figsize=figsize, layout="constrained", **kwargs)
@@ -260,6 +291,7 @@ def plot_elevation_power(result: Result) -> "Figure":  # noqa: F821
     matplotlib.figure.Figure
         Elevation [m] against distance [km], a colour bar of power [W].
     """
+    matplotlib_home()
     from matplotlib.collections import PolyCollection
     from matplotlib.colors import TwoSlopeNorm
 

@@ -31,6 +31,7 @@ from importlib import resources
 from pathlib import Path
 
 from .errors import InputError
+from .limits import MAX_POWER_W
 from .options import Options, option
 
 
@@ -72,7 +73,7 @@ class Rider(Options):
                               label="Air density rho")
     g_ms2: float = option(9.81, "gravitational acceleration", unit="m/s^2", low=1.0, high=30.0, label="Gravity g")
     pmax_w: float = option(1234.0, "maximum power Pm of the three-parameter model (above CP)", unit="W",
-                           low=50, high=5000, label="Maximum power Pm")
+                           low=50, high=MAX_POWER_W, label="Maximum power Pm")
     cp_w: float = option(435.0, "critical power P0: sustainable without fatigue", unit="W", low=10, high=3000,
                          label="Critical power P0")
     awc_j: float = option(1.243e4, "anaerobic work capacity A (W'): energy above P0 before exhaustion", unit="J",

@@ -209,7 +209,9 @@ def test_missing_manifest_and_bad_jobs(tmp_path, capsys, coarse):
     assert status == 2 and "nope.toml: manifest not found" in err
     manifest = small_manifest(tmp_path, coarse)
     status, _, err = run_cli(capsys, "batch", manifest, "--out", tmp_path / "out", "--jobs", "0")
-    assert status == 2 and err.strip() == "pacing: error: --jobs must be at least 1, got 0"
+    assert status == 2 and err.strip() == "pacing: error: --jobs must be in [1, 256], got 0"
+    status, _, err = run_cli(capsys, "batch", manifest, "--out", tmp_path / "out", "--jobs", "100000")
+    assert status == 2 and err.strip() == "pacing: error: --jobs must be in [1, 256], got 100000"
 
 
 # ---------------------------------------------------------------------------

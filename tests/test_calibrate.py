@@ -302,15 +302,18 @@ def test_read_ride_not_a_gps_file(tmp_path):
 
 # -- bad input to the fit --------------------------------------------------------------
 @pytest.mark.parametrize("kwargs, message", [
-    ({"mass_kg": -80.0}, "mass_kg must be a positive"),
-    ({"mass_kg": float("nan")}, "mass_kg must be a positive"),
-    ({"efficiency": 1.2}, "efficiency must be at most 1"),
+    ({"mass_kg": -80.0}, r"mass_kg must be in \[10, 300\] kg, got -80.0"),
+    ({"mass_kg": float("nan")}, "mass_kg must be a finite number"),
+    ({"mass_kg": 1e308}, r"mass_kg must be in \[10, 300\] kg"),  # issue 16: was accepted
+    ({"efficiency": 1.2}, r"efficiency must be in \[0.5, 1\]"),
     ({"speed_source": "gps"}, "unknown speed source 'gps'"),
-    ({"window_m": 0.0}, "window_m must be a positive"),
+    ({"window_m": 0.0}, r"window_m must be in \[200, 100000\] m"),
+    ({"window_m": 1e-6}, r"window_m must be in \[200, 100000\] m"),  # issue 16: ran past 120 s at 3.4 GB
+    ({"max_power_w": 1e9}, r"max_power_w must be in \[100, 5000\] W"),
     ({"trim": 0.5}, "trim must be a number above 1"),
     ({"cda_bounds": (0.5, 0.1)}, "cda_bounds must be finite"),
     ({"temperature_c": -300.0}, "temperature_c must be"),
-    ({"rho_kg_m3": 0.0}, "rho_kg_m3 must be a positive"),
+    ({"rho_kg_m3": 0.0}, r"rho_kg_m3 must be in \[0.3, 2\]"),
 ])
 def test_bad_parameters(short_ride, kwargs, message):
     kwargs = {"mass_kg": MASS, **kwargs}

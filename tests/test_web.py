@@ -195,8 +195,104 @@ def test_oversized_upload_is_413_with_the_limit():
         assert_clean_error(r, 413, "big.gpx", "limit of 4096 bytes")
         # far over: refused from Content-Length before the body is read
         r = c.post("/api/solve", data={"method": "nlp"}, files={"course_file": ("huge.gpx", b"x" * 200_000)})
-        assert_clean_error(r, 413, "limit of")
+        assert_clean_error(r, 413, "the upload is 0.2 MB, more than the limit of 4096 bytes")
         assert list(Path(c.app.state.upload_dir).iterdir()) == []
+
+
+def test_upload_without_content_length_is_413_at_the_limit():
+    """A chunked upload (no Content-Length) is counted as it arrives, not stored whole first (issue 16, item 3)."""
+    with TestClient(create_app(workers=1, max_upload_bytes=4096)) as c:
+        boundary = "pacing-test-boundary"
+
+        def body():  # a generator: httpx sends it chunked, without Content-Length
+            yield (f"--{boundary}\r\nContent-Disposition: form-data; name=\"course_file\"; filename=\"big.csv\"\r\n"
+                   "Content-Type: text/csv\r\n\r\n").encode()
+            for _ in range(200):
+                yield b"0,0,0\n" * 1000
+            yield f"\r\n--{boundary}--\r\n".encode()
+
+        r = c.post("/api/solve", content=body(), headers={"Content-Type": f"multipart/form-data; boundary={boundary}"})
+        assert "content-length" not in {k.lower() for k in r.request.headers}
+        assert_clean_error(r, 413, "more than the limit of 4096 bytes")
+        assert list(Path(c.app.state.upload_dir).iterdir()) == []
+
+
+def test_live_chunked_upload_stops_at_the_limit():
+    """The same on a real server: the client cannot send much more than the limit before the 413."""
+    import http.client
+
+    import uvicorn
+
+    app = create_app(workers=1, max_upload_bytes=1 << 20)
+    config = uvicorn.Config(app, host="127.0.0.1", port=0, log_level="error", lifespan="on")
+    server = uvicorn.Server(config)
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+        thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+        thread.start()
+        t0 = time.monotonic()
+        while not server.started and time.monotonic() - t0 < 30:
+            time.sleep(0.05)
+        assert server.started
+        sent = 0
+        total = 256 << 20  # 256 MB offered
+
+        def body():
+            nonlocal sent
+            head = (b"--b\r\nContent-Disposition: form-data; name=\"course_file\"; filename=\"big.csv\"\r\n\r\n")
+            sent += len(head)
+            yield head
+            chunk = b"0,0,0\n" * 10923  # 64 kB
+            while sent < total:
+                sent += len(chunk)
+                yield chunk
+
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
+        try:
+            try:
+                conn.request("POST", "/api/solve", body=body(), encode_chunked=True,
+                             headers={"Content-Type": "multipart/form-data; boundary=b"})
+            except (BrokenPipeError, ConnectionResetError):
+                pass  # the server answered and closed while we were still sending: what it should do
+            response = conn.getresponse()
+            status, text = response.status, response.read().decode()
+        finally:
+            conn.close()
+            server.should_exit = True
+            thread.join(30)
+    assert status == 413 and "more than the limit of 1 MB" in text, (status, text)
+    # the server stopped reading at 1 MB; what the client got out is that plus the sockets' buffers
+    assert sent < 64 << 20, f"the client sent {sent / 2**20:.0f} MB before the 413"
+
+
+def test_result_store_is_bounded_in_bytes():
+    from pacing.web.app import ResultStore
+
+    store = ResultStore(size=64, max_bytes=1000)
+    tokens = [store.put({"segments.csv": "x" * 300}) for _ in range(10)]
+    assert store.bytes <= 1000
+    assert [store.get(t) is not None for t in tokens] == [False] * 7 + [True] * 3  # the oldest went first
+    assert store.put({"segments.csv": "x" * 1001}) is None  # too large alone: not kept, nothing evicted for it
+    assert all(store.get(t) is not None for t in tokens[-3:])
+    counted = ResultStore(size=2, max_bytes=10**6)
+    kept = [counted.put({"a": "1"}) for _ in range(3)]
+    assert counted.get(kept[0]) is None and counted.get(kept[2]) is not None
+
+
+def _hog(job):
+    return {"n": len(bytearray(1 << 31))}  # 2 GB
+
+
+def test_a_solve_past_its_memory_limit_is_a_clean_error():
+    from pacing.web.jobs import SolvePool
+
+    pool = SolvePool(workers=1, time_limit_s=60, target=_hog, memory_bytes=1536 << 20)
+    try:
+        kind, value = pool.submit({}).result(timeout=120)
+    finally:
+        pool.close()
+    assert kind == "input" and "more memory than the 1.5 GB a solve may use" in value
 
 
 @pytest.mark.parametrize("fields, status, words", [

@@ -49,8 +49,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from ..errors import InputError
-from ..output import write_json_atomic
-from .manifest import Case, Manifest, expand, load_manifest, snake, sweep_values
+from ..limits import MAX_JOBS
+from ..validate import check_number
+from ..output import stale_temporaries, write_json_atomic
+from .manifest import ID_LENGTH, Case, Manifest, expand, load_manifest, snake, sweep_values
 from .results import case_record, compare_results, load_record, read_results, row, write_results
 
 __all__ = ["run_batch", "load_manifest", "expand", "make_chunks", "compare_results", "read_results",
@@ -174,8 +176,8 @@ def _lock(out: Path):
 def _executor(jobs, dask, reuse):
     from .executors import DaskExecutor, ProcessExecutor
 
-    if jobs is not None and jobs < 1:
-        raise InputError(f"--jobs must be at least 1, got {jobs}")
+    if jobs is not None:
+        check_number(jobs, "--jobs", low=1, high=MAX_JOBS, integer=True)
     if dask is not None:
         return DaskExecutor(dask, jobs, reuse)
     return ProcessExecutor(jobs, reuse)
@@ -225,7 +227,9 @@ def run_batch(manifest: str | Path, out: str | Path, *, jobs: int | None = None,
 
 
 def _run(m: Manifest, out: Path, cases_dir: Path, executor, quiet: bool, reuse: bool, t0: float) -> BatchSummary:
-    for stale in list(cases_dir.glob(".*.tmp")) + list(out.glob(".*.tmp")):  # a driver killed with SIGKILL
+    # what a driver killed with SIGKILL left: only our own temporary files, never the user's
+    for stale in (stale_temporaries(cases_dir, r"[0-9a-f]{%d}\.json" % ID_LENGTH)
+                  + stale_temporaries(out, r"results\.csv|batch\.json")):
         stale.unlink(missing_ok=True)
     by_id = {c.id: c for c in m.cases}
     records = {}

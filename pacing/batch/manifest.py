@@ -60,8 +60,9 @@ import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+from .. import limits
 from ..errors import InputError
-from ..io import read_toml
+from ..io import read_bytes, read_toml
 from ..cleaning import CourseOptions
 from ..model import make_model
 from ..rider import Rider, resolve_rider
@@ -75,7 +76,7 @@ COURSE_OPTIONS = tuple(k for k in CourseOptions.specs() if k != "grade_method")
 NEIGHBOUR = "neighbour"
 DEFAULT_CHUNK_SIZE = 10
 #: A guard against a sweep with a typo (step 0.001 instead of 10).
-MAX_CASES = 100_000
+MAX_CASES = limits.MAX_CASES
 ID_LENGTH = 12
 
 
@@ -198,9 +199,9 @@ def expand(data: dict, path: str | Path = "manifest.toml") -> Manifest:
 
 def _read_course(spec: CourseSpec):
     """The course (or its error message) and the SHA-256 of the file's bytes."""
-    try:
-        digest = hashlib.sha256(spec.path.read_bytes()).hexdigest()
-    except OSError:
+    try:  # within the file limit, never a device or a pipe without end (pacing.io.read_bytes)
+        digest = hashlib.sha256(read_bytes(spec.path, gunzip=False)).hexdigest()
+    except InputError:
         digest = "unreadable"
     try:
         return spec.read(), digest

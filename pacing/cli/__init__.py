@@ -21,8 +21,15 @@ from . import batch, calibrate, demo, serve, solve
 COMMANDS = (solve, demo, serve, batch, calibrate)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with the package's rule for bad input: one line on stderr, exit status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"pacing: error: {_one_line(message)} (see '{self.prog} --help')\n")
+
+
 def get_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pacing", description="Optimal pacing of a cyclist over a known course.")
+    parser = Parser(prog="pacing", description="Optimal pacing of a cyclist over a known course.")
     parser.add_argument("--version", action="version", version=f"pacing {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMANDS:

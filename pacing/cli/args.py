@@ -66,7 +66,7 @@ def _number(kind, flag):
         try:
             return kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} takes {'an integer' if kind is int else 'a number'}, "
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
                                              f"got {text!r}") from None
     parse.__name__ = kind.__name__
     return parse
@@ -161,9 +161,16 @@ def add_rider_arg(p: argparse.ArgumentParser) -> None:
 def add_output_args(p: argparse.ArgumentParser, *, out_help: str = "folder for segments.csv, summary.json "
                     "(and figures)") -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--out", type=Path, help=out_help)
+    p.add_argument("--out", type=folder, help=out_help)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def folder(text: str) -> Path:
+    """The type of every ``--out``: a folder name, never empty (``--out ''`` would mean the working folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a folder name, got {text!r}")
+    return Path(text)
 
 
 def print_json(obj) -> None:

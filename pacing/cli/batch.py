@@ -6,9 +6,11 @@ from pathlib import Path
 
 
 def register(sub) -> None:
+    from .args import folder
+
     p = sub.add_parser("batch", help="solve many cases from a TOML manifest, on local processes or Dask")
     p.add_argument("manifest", type=Path, help="TOML manifest of cases (docs/cli.md, 'pacing batch')")
-    p.add_argument("--out", type=Path, required=True, help="folder for cases/<id>.json and results.csv")
+    p.add_argument("--out", type=folder, required=True, help="folder for cases/<id>.json and results.csv")
     p.add_argument("--jobs", type=int, help="worker processes (default: all cores; with --dask local, its workers)")
     p.add_argument("--dask", metavar="ADDRESS|local", help="run on a Dask scheduler, or 'local': a LocalCluster")
     p.add_argument("--no-reuse", action="store_true", help="build every NLP anew, no warm start (benchmarks)")

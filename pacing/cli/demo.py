@@ -7,10 +7,11 @@ from ..errors import SolveError
 
 
 def register(sub) -> None:
+    from .args import folder
     from .solve import add_plan_args
 
     p = sub.add_parser("demo", help="the main job on the bundled proxy of the report's course")
-    p.add_argument("--out", type=Path, default=Path("demo-out"), help="folder for figures and tables (default demo-out)")
+    p.add_argument("--out", type=folder, default=Path("demo-out"), help="folder for figures and tables (default demo-out)")
     p.add_argument("--loops", type=int, default=20, help="heuristic loops (default 20)")
     add_plan_args(p, default="km")
     p.add_argument("--quiet", action="store_true")

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..fatigue import cp3_rate, cumulative_exertion
+from ..limits import MAX_HEURISTIC_LEVELS, MAX_HEURISTIC_WORK
 from ..physics import rider_speed
 from ..simulate import simulate
 from ..validate import check_number
@@ -226,6 +227,32 @@ class _Levels:
             self.extend(max(2 * self.width, level + 1))
 
 
+def check_work(n_segments: int, loops: int, delta_p_w: float, span_w: float, name: str = "course") -> int:
+    """The size of the table of power levels, or `InputError` when the heuristic's work would be unbounded.
+
+    The table holds, for every segment, each power from its initial one
+    up to the cap ``0.95 Pm`` in steps of deltaP: at most
+    ``segments x ceil(span / deltaP)`` levels, five floats each, and a loop
+    accepts at most one step per level.  Both the table and the work of
+    all loops (levels x loops) are bounded (`pacing.limits`), before any of
+    it is built.
+
+    Parameters
+    ----------
+    span_w : float
+        Cap minus the lowest initial power [W].
+    """
+    levels = n_segments * max(1, math.ceil(max(span_w, 0.0) / delta_p_w))
+    if levels > MAX_HEURISTIC_LEVELS:
+        raise InputError(f"heuristic on {name!r}: {levels:,} power levels ({n_segments:,} segments x "
+                         f"{span_w:.0f} W / deltaP {delta_p_w:g} W), more than the limit of {MAX_HEURISTIC_LEVELS:,}; "
+                         "use a larger --delta-p or longer segments")
+    if levels * loops > MAX_HEURISTIC_WORK:
+        raise InputError(f"heuristic on {name!r}: {loops:,} loops over {levels:,} power levels, more than the "
+                         f"limit of {MAX_HEURISTIC_WORK:,.0f} level-loops; use fewer --loops or a larger --delta-p")
+    return levels
+
+
 def _check_settings(loops, delta_p_w):
     return (check_number(loops, "loops", low=1, integer=True),
             check_number(delta_p_w, "delta_p_w", low=0, low_open=True, unit="W"))
@@ -253,6 +280,7 @@ def distribute_power(course, rider, *, loops=20, rng=None, delta_p_w=10.0, p_dow
     gen = np.random.default_rng(rng)
     p0, p_down_w, p_init_label = initial_plan(course, rider, p_init_w, p_down_w)
     n = course.n_segments
+    check_work(n, loops, dp, (1.0 - CAP_FRACTION) * rider.pmax_w - float(p0.min()), name=course.name)
     try:
         levels = _Levels(p0, dp, course, rider)
     except InputError as exc:

@@ -7,16 +7,79 @@ from these fields (`pacing.options`).
 """
 from __future__ import annotations
 
+import functools
+import os
+import sys
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InputError
+from ..limits import MAX_POWER_W, MIN_DELTA_P_W
 from ..options import Options, option
 from ..validate import check_array, check_number
 
 #: IPOPT options a user may not set: they read or write files (nothing is written outside --out).
 FORBIDDEN_IPOPT_OPTIONS = ("output_file", "option_file_name", "print_options_documentation")
+
+
+@contextmanager
+def _c_stdout():
+    """What C code prints on file descriptor 1 meanwhile, in a file (IPOPT prints option errors there)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 1)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
+@functools.lru_cache(maxsize=256)
+def _ipopt_error(key: str, value) -> str | None:
+    """Why IPOPT refuses option `key` = `value` (its own words, one line), or None."""
+    import casadi as ca
+
+    x = ca.MX.sym("x")
+    with _c_stdout() as printed:
+        try:
+            ca.nlpsol("pacing_option_check", "ipopt", {"x": x, "f": x * x},
+                      {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", key: value}})
+        except RuntimeError as exc:
+            error = str(exc)
+        else:
+            return None
+        printed.seek(0)
+        said = printed.read().decode("utf-8", "replace")
+    for line in said.splitlines():  # "Setting: "99" is not a valid setting for Option: print_level. ..."
+        if line.strip().startswith(("Setting:", "Tried to set")):
+            return " ".join(line.split())
+    last = [ln for ln in error.splitlines() if ln.strip()][-1]
+    return " ".join(last.split(":", 2)[-1].split()) if "ipopt_interface.cpp" in last else " ".join(last.split())
+
+
+def check_ipopt_options(options) -> None:
+    """`InputError` naming the first IPOPT option that IPOPT itself would refuse (unknown name, bad value).
+
+    Each option is tried on a one-variable problem (a few milliseconds,
+    once per option and value in a process), so a bad option is an error
+    when the options are given (a manifest at load, a flag), not a failed
+    solve later; what IPOPT prints about it is caught, not shown.
+    """
+    for key, value in options.items():
+        if key in FORBIDDEN_IPOPT_OPTIONS:
+            raise InputError(f"nlp option ipopt_options: {key!r} is not allowed (it reads or writes files)")
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise InputError(f"nlp option ipopt_options: {key} must be a string or a number, got {value!r}")
+        if isinstance(value, float):
+            check_number(value, f"nlp option ipopt_options: {key}")
+        reason = _ipopt_error(key, value)
+        if reason is not None:
+            raise InputError(f"nlp option ipopt_options: {key} = {value!r}: {reason}")
 
 
 @dataclass(frozen=True)
@@ -26,7 +89,7 @@ class ConstantOptions(Options):
     label = "constant option"
 
     power_w: float | None = option(None, "the power (default: the rider's critical power)", kind="float",
-                                   unit="W", low=0, low_open=True, high=5000, flag="--power")
+                                   unit="W", low=0, low_open=True, high=MAX_POWER_W, flag="--power")
     best: bool = option(False, "instead, the highest constant power that never exhausts the rider",
                         flag="--best-constant")
 
@@ -40,9 +103,9 @@ class HeuristicOptions(Options):
     loops: int = option(20, "independent greedy runs, the fastest is kept", low=1, high=10_000)
     rng: object = option(2009, "random seed (an int >= 0; from Python also a numpy Generator, or None)",
                          kind="any", nullable=True, flag="--seed", cli_kind="int")
-    delta_p_w: float = option(10.0, "power step deltaP", unit="W", low=1.0, high=500.0, flag="--delta-p")
+    delta_p_w: float = option(10.0, "power step deltaP", unit="W", low=MIN_DELTA_P_W, high=500.0, flag="--delta-p")
     p_down_w: float | None = option(None, "initial power on descents Pd (default 0: freewheel)", kind="float",
-                                    unit="W", low=0, high=5000, flag="--p-down")
+                                    unit="W", low=0, high=MAX_POWER_W, flag="--p-down")
     p_init_w: object = option(None, "initial power elsewhere, one value or one per segment (default: CP)",
                               kind="any", unit="W", flag="--p-init", cli_kind="float")
     progress: bool = option(False, "a progress bar over the loops on stderr", flag="")
@@ -54,9 +117,9 @@ class HeuristicOptions(Options):
             object.__setattr__(self, "rng", int(rng))
         if self.p_init_w is not None:
             if np.ndim(self.p_init_w) == 0:
-                value = check_number(self.p_init_w, "heuristic option p_init_w", low=0, high=5000, unit="W")
+                value = check_number(self.p_init_w, "heuristic option p_init_w", low=0, high=MAX_POWER_W, unit="W")
             else:
-                value = tuple(check_array(self.p_init_w, "p_init_w", low=0, high=5000))
+                value = tuple(check_array(self.p_init_w, "p_init_w", low=0, high=MAX_POWER_W))
             object.__setattr__(self, "p_init_w", value)
 
 
@@ -71,9 +134,9 @@ class NLPOptions(Options):
                                 choices=("constant", "heuristic"), cli_kind="choice")
     tol: float = option(1e-8, "IPOPT's convergence tolerance", unit="-", low=1e-12, high=1e-2)
     max_iter: int = option(3000, "IPOPT's iteration limit; a solve that hits it fails", low=0, high=100_000)
-    p_min_w: float = option(0.0, "lowest power of the plan", unit="W", low=0, high=5000, flag="--p-min")
+    p_min_w: float = option(0.0, "lowest power of the plan", unit="W", low=0, high=MAX_POWER_W, flag="--p-min")
     p_max_w: float | None = option(None, "highest power of the plan (default 0.95 Pm, the report's cap)",
-                                   kind="float", unit="W", low=0, low_open=True, high=5000, flag="--p-max")
+                                   kind="float", unit="W", low=0, low_open=True, high=MAX_POWER_W, flag="--p-max")
     sensitivities: bool = option(True, "seconds gained per unit of CP, W', mass and drag area", flag="")
     reuse: bool = option(True, "reuse the built NLP of this segment count and structure", flag="")
     ipopt_options: object = option(None, "IPOPT options that override the defaults", kind="mapping", flag="")
@@ -86,13 +149,7 @@ class NLPOptions(Options):
         if not (isinstance(self.warm_start, Result) or self.warm_start in ("constant", "heuristic")):
             raise InputError(f"nlp option warm_start must be 'constant', 'heuristic' or a Result, "
                              f"got {self.warm_start!r}")
-        for key, value in (self.ipopt_options or {}).items():
-            if key in FORBIDDEN_IPOPT_OPTIONS:
-                raise InputError(f"nlp option ipopt_options: {key!r} is not allowed (it reads or writes files)")
-            if isinstance(value, bool) or not isinstance(value, (str, int, float)):
-                raise InputError(f"nlp option ipopt_options: {key} must be a string or a number, got {value!r}")
-            if isinstance(value, float):
-                check_number(value, f"nlp option ipopt_options: {key}")
+        check_ipopt_options(self.ipopt_options or {})
         heuristic = self.heuristic_options
         if not isinstance(heuristic, HeuristicOptions):
             base = HeuristicOptions(loops=1)

@@ -166,6 +166,7 @@ class StagedNLP:
         gvec = ca.vec(G)
         opts = {
             "print_time": False,
+            "show_eval_warnings": False,  # a NaN evaluation is IPOPT's return status, reported once, not a stderr line
             "grad_f": ca.Function("grad_f", [x, p], [ca.sum2(F2), grad], ["x", "p"], ["f", "grad_f_x"]),
             "jac_g": ca.Function("jac_g", [x, p], [ca.vec(G2), ca.sparsity_cast(jac_nz, jpat)], ["x", "p"],
                                  ["g", "jac_g_x"]),

@@ -20,11 +20,15 @@ Routes
     unreadable or infeasible course, failed or timed-out solve; 503 every
     solve slot taken.
 ``GET /api/results/{token}/{plan.csv|segments.csv|summary.json}``
-    The files of a recent solve (the last `RESULTS_KEPT`, in memory).
+    The files of a recent solve (the last `RESULTS_KEPT`, at most
+    `RESULTS_MAX_BYTES` together, in memory).
 
 Uploads are copied to server-named temporary files (the client's name is
 used only for display and for a recognised extension) and removed when the
-solve has ended.
+solve has ended.  The size limit is counted on the bytes as they arrive
+(`UploadLimit`), so an upload without a Content-Length (HTTP chunked
+transfer) is stopped at the limit too, before more than the limit is
+stored anywhere.
 """
 from __future__ import annotations
 
@@ -41,7 +45,7 @@ from collections import OrderedDict
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Callable, Literal
 
 from fastapi import FastAPI, File, Form, HTTPException, Request, UploadFile
 from fastapi.exceptions import RequestValidationError
@@ -67,8 +71,12 @@ TRACKS_DIR = HERE.parent / "data"
 MAX_UPLOAD_BYTES = 20 * 1024 * 1024
 #: Extensions `pacing.io.read_course` knows; anything else is saved without one (read by content).
 COURSE_SUFFIXES = (".csv", ".gpx", ".tcx", ".fit")
-#: Solves whose files stay downloadable.
+#: Solves whose files stay downloadable ...
 RESULTS_KEPT = 64
+#: ... within this many bytes of files together (the oldest go first).
+RESULTS_MAX_BYTES = 128 * 1024 * 1024
+#: Room for the form's own fields beside the course file in a request body [bytes].
+FORM_SLACK_BYTES = 64 * 1024
 METHOD_LABELS = {"constant": "Constant critical power", "heuristic": "Heuristic (the report's greedy search)",
                  "nlp": "NLP (optimal, CasADi + IPOPT)"}
 
@@ -199,19 +207,37 @@ def _field_message(err: dict) -> str:
 
 
 class ResultStore:
-    """The files of the last `size` solves, by an unguessable token."""
+    """The files of the last `size` solves, at most `max_bytes` together, by an unguessable token.
 
-    def __init__(self, size: int = RESULTS_KEPT):
+    The oldest solves are dropped first; a solve whose files alone are over
+    `max_bytes` is not kept (`put` returns None: the page then offers no
+    download, and says why).
+    """
+
+    def __init__(self, size: int = RESULTS_KEPT, max_bytes: int = RESULTS_MAX_BYTES):
         self.size = size
+        self.max_bytes = max_bytes
         self._items: OrderedDict[str, dict] = OrderedDict()
+        self._bytes: dict[str, int] = {}
         self._lock = threading.Lock()
 
-    def put(self, files: dict) -> str:
+    @property
+    def bytes(self) -> int:
+        """Bytes of the files kept now."""
+        with self._lock:
+            return sum(self._bytes.values())
+
+    def put(self, files: dict) -> str | None:
+        size = sum(len(v.encode("utf-8")) if isinstance(v, str) else len(v) for v in files.values())
+        if size > self.max_bytes:
+            return None
         token = secrets.token_urlsafe(16)
         with self._lock:
             self._items[token] = files
-            while len(self._items) > self.size:
-                self._items.popitem(last=False)
+            self._bytes[token] = size
+            while len(self._items) > self.size or sum(self._bytes.values()) > self.max_bytes:
+                old, _ = self._items.popitem(last=False)
+                self._bytes.pop(old)
         return token
 
     def get(self, token: str) -> dict | None:
@@ -221,6 +247,49 @@ class ResultStore:
 
 def _error(status: int, message: str, headers: dict | None = None) -> JSONResponse:
     return JSONResponse({"error": message}, status_code=status, headers=headers)
+
+
+#: The refusal of an oversized body closes the connection, so that the server reads no more of it.
+_CLOSE = {"Connection": "close"}
+
+
+class UploadLimit:
+    """ASGI middleware: a POST body over `limit` bytes is refused with 413, counted as it arrives.
+
+    A Content-Length over the limit is refused before anything is read; a
+    body without one (chunked transfer) is counted chunk by chunk and
+    refused at the first byte over the limit, so nothing larger is ever
+    parsed, spooled to a temporary file or kept.  The refusal is an
+    `HTTPException` raised from the body's stream, which the app turns into
+    its one-line JSON error.
+    """
+
+    def __init__(self, app, limit: int, message: Callable[[int | None], str]):
+        self.app = app
+        self.limit = limit
+        self.message = message
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope.get("method") != "POST":
+            await self.app(scope, receive, send)
+            return
+        headers = dict(scope.get("headers") or ())
+        length = headers.get(b"content-length", b"").decode("latin-1")
+        if length.isdigit() and int(length) > self.limit:
+            await _error(413, self.message(int(length)), _CLOSE)(scope, receive, send)
+            return
+        received = 0
+
+        async def limited():
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > self.limit:
+                    raise HTTPException(413, self.message(None), headers=_CLOSE)
+            return message
+
+        await self.app(scope, limited, send)
 
 
 def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes: int = MAX_UPLOAD_BYTES,
@@ -277,14 +346,11 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
         log.exception("unexpected error on %s", request.url.path)
         return _error(500, f"internal error ({type(exc).__name__}); the server log has the details")
 
-    @app.middleware("http")
-    async def _upload_limit(request: Request, call_next):
-        """Refuse an oversized upload from its Content-Length, before reading it."""
-        if request.method == "POST" and request.url.path == "/api/solve":
-            length = request.headers.get("content-length", "")
-            if length.isdigit() and int(length) > max_upload_bytes + 64 * 1024:  # the form's own fields
-                return _error(413, f"the upload is {int(length) / 2**20:.1f} MB, more than the limit of {limit_mb}")
-        return await call_next(request)
+    def too_large(length: int | None) -> str:
+        size = f"{length / 2**20:.1f} MB" if length is not None else "more than that"
+        return f"the upload is {size}, more than the limit of {limit_mb}"
+
+    app.add_middleware(UploadLimit, limit=max_upload_bytes + FORM_SLACK_BYTES, message=too_large)
 
     # -- the page --------------------------------------------------------------
     @app.get("/", response_class=HTMLResponse)
@@ -354,7 +420,9 @@ def create_app(*, workers: int = 2, time_limit_s: float = 60.0, max_upload_bytes
             return _error(422, prefix + message)
         files = value.pop("files")
         token = store.put(files)
-        value["downloads"] = {name: f"/api/results/{token}/{name}" for name in ("plan.csv", "segments.csv", "summary.json")}
+        value["downloads"] = ({name: f"/api/results/{token}/{name}" for name in ("plan.csv", "segments.csv",
+                                                                                   "summary.json")}
+                              if token is not None else {})
         value["rider"] = rider.to_dict()
         return JSONResponse(value)
 
@@ -405,7 +473,7 @@ async def _save_upload(upload: UploadFile, folder: Path, limit: int, shown: str,
             while chunk := await upload.read(1 << 20):
                 size += len(chunk)
                 if size > limit:
-                    raise HTTPException(413, f"{shown}: the file is more than the limit of {limit_mb}")
+                    raise HTTPException(413, f"{shown}: the file is more than the limit of {limit_mb}", headers=_CLOSE)
                 fh.write(chunk)
     except BaseException:
         path.unlink(missing_ok=True)

@@ -144,12 +144,33 @@ def run_solve(job: dict) -> dict:
     })
 
 
-def _child(target: Callable[[dict], dict], job: dict, conn) -> None:
-    """Body of a child process: run `target`, send back ``(kind, value)``."""
+#: Address space a solve's child process may use [bytes] (``RLIMIT_AS``): the readers and the
+#: segment limit keep a solve far below it (docs/benchmarks.md, "Memory"); it is the guard should
+#: something not, so that one request can never take the server's memory.
+SOLVE_MEMORY_BYTES = 3 * 1024**3
+
+
+def _limit_memory(limit: int) -> None:
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    if soft == resource.RLIM_INFINITY or soft > limit:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+
+
+def _child(target: Callable[[dict], dict], job: dict, conn, memory_bytes: int = SOLVE_MEMORY_BYTES) -> None:
+    """Body of a child process: run `target` within `memory_bytes` of address space, send back ``(kind, value)``."""
     from ..errors import InputError, PacingError, SolveError
 
+    _limit_memory(memory_bytes)
     try:
         outcome = ("ok", target(job))
+    except MemoryError:
+        outcome = ("input", f"the solve needed more memory than the {memory_bytes / 2**30:g} GB a solve may use")
     except SolveError as exc:
         outcome = ("solve", str(exc))
     except (InputError, PacingError) as exc:
@@ -181,9 +202,13 @@ class SolvePool:
     target : callable
         The function a child runs on the job (module level, picklable);
         `run_solve` unless a test wants something slower.
+    memory_bytes : int
+        Address space of each child [bytes] (`SOLVE_MEMORY_BYTES`); a solve
+        that needs more ends with an "input" outcome saying so.
     """
 
-    def __init__(self, workers: int = 2, time_limit_s: float = 60.0, target: Callable[[dict], dict] = run_solve):
+    def __init__(self, workers: int = 2, time_limit_s: float = 60.0, target: Callable[[dict], dict] = run_solve,
+                 memory_bytes: int = SOLVE_MEMORY_BYTES):
         if workers < 1:
             raise ValueError(f"workers must be at least 1, got {workers!r}")
         if not time_limit_s > 0:
@@ -191,6 +216,7 @@ class SolvePool:
         self.workers = int(workers)
         self.time_limit_s = float(time_limit_s)
         self.target = target
+        self.memory_bytes = int(memory_bytes)
         self._slots = threading.BoundedSemaphore(self.workers)
         self._lock = threading.Lock()
         self._running: set = set()
@@ -249,7 +275,8 @@ class SolvePool:
 
     def _run(self, target, job, limit_s):
         recv, send = self._ctx.Pipe(duplex=False)
-        proc = self._ctx.Process(target=_child, args=(target, job, send), daemon=True, name="pacing-solve")
+        proc = self._ctx.Process(target=_child, args=(target, job, send, self.memory_bytes), daemon=True,
+                                 name="pacing-solve")
         try:
             proc.start()
         finally:

@@ -158,9 +158,13 @@ function render(data) {
     `${data.baseline.power_w.toFixed(0)} W (${data.baseline.time_hms})`;
   $("summary-avg-power").textContent = `${s.avg_power_w.toFixed(1)} W`;
   $("summary-final-exertion").textContent = s.final_exertion.toFixed(3);
-  $("download-plan").href = data.downloads["plan.csv"];
-  $("download-segments").href = data.downloads["segments.csv"];
-  $("download-summary").href = data.downloads["summary.json"];
+  // the server keeps the files of recent solves within a byte budget; a solve too large for it has none
+  for (const [id, name] of [["download-plan", "plan.csv"], ["download-segments", "segments.csv"],
+                            ["download-summary", "summary.json"]]) {
+    const url = data.downloads[name];
+    if (url) $(id).href = url; else $(id).removeAttribute("href");
+  }
+  $("downloads-missing").hidden = Object.keys(data.downloads).length > 0;
   $("results").hidden = false;
   renderTable(data.plan_columns, data.plan);
   renderPlot(data);
