@@ -41,8 +41,8 @@ def machine() -> str:
             f"numpy {numpy.__version__}, {platform.system()} {platform.release()}")
 
 
-def write_section(name: str, title: str, command: str, body: str) -> None:
-    """Replace (or append) section `name` of docs/benchmarks.md."""
+def write_section(name: str, title: str, command: str, body: str, doc: Path = DOC) -> None:
+    """Replace (or append) section `name` of `doc` (default docs/benchmarks.md)."""
     stamp = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
     block = (f"<!-- begin {name} -->\n## {title}\n\n"
              f"Command: `{command}`  \nMachine: {machine()}  \nDate: {stamp}\n\n"
@@ -51,13 +51,13 @@ def write_section(name: str, title: str, command: str, body: str) -> None:
     # one writer at a time: two benchmarks finishing together must not drop each other's section
     with open(DOC.with_suffix(".md.lock"), "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        text = DOC.read_text() if DOC.exists() else HEADER
+        text = doc.read_text() if doc.exists() else HEADER
         pattern = re.compile(rf"<!-- begin {re.escape(name)} -->.*?<!-- end {re.escape(name)} -->", re.S)
         if pattern.search(text):
             text = pattern.sub(lambda _m: block, text)
         else:
             text = text.rstrip() + "\n\n" + block + "\n"
-        tmp = DOC.with_suffix(".md.tmp")
+        tmp = doc.with_suffix(".md.tmp")
         tmp.write_text(text)
-        tmp.replace(DOC)
-    print(f"wrote section {name!r} of {DOC.relative_to(ROOT)}", file=sys.stderr)
+        tmp.replace(doc)
+    print(f"wrote section {name!r} of {doc.relative_to(ROOT)}", file=sys.stderr)

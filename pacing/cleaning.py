@@ -57,16 +57,33 @@ from .options import Options, option
 
 #: Default longest segment of a GPS course [m].
 SEGMENT_LENGTH_M = 100.0
-#: Default Savitzky-Golay window of a GPS course [m].
+#: Default Savitzky-Golay window of a GPS course (``elevation="savgol"``) [m].
 SMOOTH_M = 150.0
-#: Default dead band of a GPS course [m]: v^2 / (2 g) of a rider at 30 km/h.
+#: Default dead band of a GPS course (``elevation="savgol"``) [m]: v^2 / (2 g) of a rider at 30 km/h.
 DEADBAND_M = 3.5
 #: Default grade limit [-]: steeper than the steepest climbs races use (about 24 %).
 MAX_GRADE = 0.25
+#: Default scale of the road trend filter (``elevation="road"``) [m]: shorter undulations are taken out.
+ROAD_SMOOTH_M = 100.0
+#: Default vertical-curve parameter K of the road filter [m per % of grade change]: a mountain road for 30 km/h.
+ROAD_CURVE_M = 3.0
+#: Default dead band after the road filter [m] (0: none).
+ROAD_DEADBAND_M = 0.0
 #: How far the resampled polyline may pass from a dropped vertex [m].
 TOLERANCE_M = 2.0
+#: The GPS defaults of each elevation method.
+DEFAULTS = {
+    "road": {"segment_length_m": SEGMENT_LENGTH_M, "smooth_m": ROAD_SMOOTH_M, "deadband_m": ROAD_DEADBAND_M,
+             "max_grade": MAX_GRADE, "curve_m": ROAD_CURVE_M},
+    "savgol": {"segment_length_m": SEGMENT_LENGTH_M, "smooth_m": SMOOTH_M, "deadband_m": DEADBAND_M,
+               "max_grade": MAX_GRADE, "curve_m": None},
+}
+#: Two parts of a track (GPX segments or tracks, TCX tracks, FIT files) further apart than this get a warning [m].
+PART_GAP_WARN_M = 500.0
 #: Spacing of the distance-uniform samples the smoothing runs on [m].
 FINE_STEP_M = 5.0
+#: How the elevation is cleaned: the road-design trend filter, or pacing 0.2's Savitzky-Golay filter.
+ELEVATION_METHODS = ("road", "savgol")
 #: Polynomial order of the Savitzky-Golay filter.
 SMOOTH_ORDER = 2
 #: Threshold of the reference ascent count [m] (the one in SOURCES.md).
@@ -91,13 +108,20 @@ class CourseOptions(Options):
     segment_length_m: float | None = option(None, f"longest segment (GPS default {SEGMENT_LENGTH_M:g}; "
                                             "CSV: the file's points; 0 keeps the points)", kind="float",
                                             unit="m", low=0, high=10_000, flag="--segment-length")
-    smooth_m: float | None = option(None, f"Savitzky-Golay window of the elevation (GPS default {SMOOTH_M:g})",
+    smooth_m: float | None = option(None, f"undulations shorter than this are taken out (road; GPS default "
+                                    f"{ROAD_SMOOTH_M:g}), or the Savitzky-Golay window (savgol; {SMOOTH_M:g})",
                                     kind="float", unit="m", low=0, high=5_000, flag="--smooth")
     deadband_m: float | None = option(None, "elevation bumps that reverse within this height are flattened "
-                                      f"(GPS default {DEADBAND_M:g})", kind="float", unit="m", low=0, high=50,
-                                      flag="--deadband")
-    max_grade: float | None = option(None, f"grades are clipped to +- this (GPS default {100 * MAX_GRADE:g} %)",
+                                      f"(GPS default: road {ROAD_DEADBAND_M:g}, savgol {DEADBAND_M:g})", kind="float",
+                                      unit="m", low=0, high=50, flag="--deadband")
+    max_grade: float | None = option(None, f"no grade steeper than +- this (GPS default {100 * MAX_GRADE:g} %)",
                                      kind="float", unit="-", low=0, high=1.0, cli_unit="%", cli_scale=0.01)
+    elevation: str = option("road", "how the elevation is cleaned: road (robust trend filter with road-design "
+                            "bounds) or savgol (pacing 0.2's Savitzky-Golay filter, dead band and grade clip)",
+                            choices=ELEVATION_METHODS)
+    curve_m: float | None = option(None, "vertical curves of road design: metres of road per 1 % of grade change "
+                                   f"(road; GPS default {ROAD_CURVE_M:g})", kind="float", unit="m", low=0,
+                                   high=200, flag="--vertical-curve")
     grade_method: str = option("report", "how a segment's grade is computed (see pacing.course.Course)",
                                choices=GRADE_METHODS, flag="")
 
@@ -106,22 +130,23 @@ class CourseOptions(Options):
             raise InputError(f"course option segment_length_m must be 0 (keep the points) or at least "
                              f"{MIN_SEGMENT_LENGTH_M:g} m, got {self.segment_length_m!r}")
 
+    _NUMBERS = ("segment_length_m", "smooth_m", "deadband_m", "max_grade", "curve_m")
+
     @property
     def cleaning(self) -> dict:
         """The options of `clean_points` (None where the format's default applies)."""
-        return {"segment_length_m": self.segment_length_m, "smooth_m": self.smooth_m,
-                "deadband_m": self.deadband_m, "max_grade": self.max_grade}
+        return {"elevation": self.elevation, **{k: getattr(self, k) for k in self._NUMBERS}}
 
     @property
     def cleans_csv(self) -> bool:
         """Whether a CSV course is cleaned (some cleaning option given)."""
-        return any(v is not None for v in self.cleaning.values())
+        return any(getattr(self, k) is not None for k in self._NUMBERS)
 
     def for_gps(self) -> dict:
-        """The options of `clean_points` for a GPS file: the defaults where None."""
-        defaults = {"segment_length_m": SEGMENT_LENGTH_M, "smooth_m": SMOOTH_M, "deadband_m": DEADBAND_M,
-                    "max_grade": MAX_GRADE}
-        return {k: defaults[k] if v is None else v for k, v in self.cleaning.items()}
+        """The options of `clean_points` for a GPS file: the defaults of its elevation method where None."""
+        return {"elevation": self.elevation,
+                **{k: DEFAULTS[self.elevation][k] if getattr(self, k) is None else getattr(self, k)
+                   for k in self._NUMBERS}}
 
 
 # -- counting -------------------------------------------------------------------
@@ -276,8 +301,8 @@ def _check_option(name: str, label: str, value) -> None:
 
 
 def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: float | None,
-                 deadband_m: float | None = None, max_grade: float | None = None,
-                 tolerance_m: float = TOLERANCE_M, name: str = "course"):
+                 deadband_m: float | None = None, max_grade: float | None = None, elevation: str = "road",
+                 curve_m: float | None = None, tolerance_m: float = TOLERANCE_M, name: str = "course"):
     """Smooth, resample and clip a plane polyline (steps 4-6 of the module doc).
 
     Parameters
@@ -308,6 +333,9 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
     _check_option(name, "smoothing window", smooth_m)
     _check_option(name, "dead band", deadband_m)
     _check_option(name, "grade limit", max_grade)
+    _check_option(name, "vertical curve", curve_m)
+    if elevation not in ELEVATION_METHODS:
+        raise InputError(f"{name}: unknown elevation method {elevation!r}; expected one of {', '.join(ELEVATION_METHODS)}")
     x, y, z = (np.asarray(a, dtype=float) for a in (x_m, y_m, z_m))
     s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
     length = float(s[-1])
@@ -324,9 +352,24 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
         s_out = s
     s_out = np.unique(s_out)  # sorted; a step of zero length (points nanometres apart) goes
     xo, yo = np.interp(s_out, s, x), np.interp(s_out, s, y)
-    z_plain = np.interp(s_out, s, z)
-    if smooth_m or deadband_m:
-        grid, zf = smooth_elevation(s, z, smooth_m, deadband_m)
+    known = np.isfinite(z)
+    z_filled = z if known.all() else np.interp(s, s[known], z[known])
+    z_plain = np.interp(s_out, s, z_filled)
+    road = {}
+    if elevation == "road" and (smooth_m or deadband_m or max_grade or curve_m):
+        from .roadprofile import road_profile
+
+        grid, h, info = road_profile(s, z, smooth_m=smooth_m or 0.0, max_grade=max_grade, curve_m=curve_m, name=name)
+        if deadband_m:
+            h = deadband(h, deadband_m)
+        zo = np.interp(s_out, grid, h)
+        moved = np.abs(z[known] - np.interp(s[known], grid, h))
+        road = {"samples_moved_5m": int(np.count_nonzero(moved > 5.0)),
+                "largest_move_m": round(float(moved.max()), 1),
+                "noise_down_weighted_pct": round(100.0 * info["down_weighted"], 1),
+                "noise_max_m": round(float(np.nanmax(info["noise_m"])), 1)}
+    elif smooth_m or deadband_m:
+        grid, zf = smooth_elevation(s, z_filled, smooth_m, deadband_m)
         zo = np.interp(s_out, grid, zf)
     else:
         zo = z_plain.copy()
@@ -346,17 +389,39 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
         "segment_length_max_m": float(segment_length_m) if segment_length_m else None,
         "segments": int(len(seg)),
         "segment_length_mean_m": round(float(seg.mean()), 2),
+        "elevation": elevation,
         "smooth_m": float(smooth_m) if smooth_m else None,
         "deadband_m": float(deadband_m) if deadband_m else None,
         "max_grade_limit": float(max_grade) if max_grade else None,
+        "curve_m": float(curve_m) if curve_m and elevation == "road" else None,
         "grades_clipped": clipped,
-        "ascent_before_m": round(ascent_m(z), 1),
-        "ascent_hysteresis_5m_m": round(hysteresis_ascent_m(z), 1),
+        **road,
+        "ascent_before_m": round(ascent_m(z_filled), 1),
+        "ascent_hysteresis_5m_m": round(hysteresis_ascent_m(z_filled), 1),
         "ascent_after_m": round(ascent_m(zo), 1),
         "grade_range_before": [round(before[0], 4), round(before[1], 4)],
         "grade_range_after": [round(after[0], 4), round(after[1], 4)],
     }
     return xo, yo, zo, report
+
+
+def part_gaps(track: GpsTrack, keep: np.ndarray, steps_m: np.ndarray) -> list[tuple[int, float]]:
+    """``(k, metres)`` for each join of part k and part k + 1 of a track (1-based): the straight line between them.
+
+    Parameters
+    ----------
+    track : GpsTrack
+    keep : numpy.ndarray
+        Indices of the points kept (`drop_duplicates`).
+    steps_m : numpy.ndarray
+        Geodesic length of each step between kept points [m].
+    """
+    out = []
+    for k, start in enumerate(track.part_starts[1:], start=1):
+        i = int(np.searchsorted(keep, start))  # the first kept point of the part
+        if 0 < i < len(keep):
+            out.append((k, float(steps_m[i - 1])))
+    return out
 
 
 def drop_duplicates(lat_deg, lon_deg) -> np.ndarray:
@@ -402,15 +467,23 @@ def course_from_track(track: GpsTrack, *, path="track", options=None, **values) 
     lat, lon = track.lat_deg[keep], track.lon_deg[keep]
     steps, _ = geodesic_steps(lat, lon)
     z, filled = fill_elevation(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep], name=str(path))
+    if opts.elevation == "road":  # the road filter bridges a gap by the road's own shape, not by a straight line
+        z = np.asarray(track.ele_m[keep], dtype=float)
     x, y = local_east_north(lat, lon)
     xo, yo, zo, report = clean_points(x, y, z, name=str(path), **opts.for_gps())
+    gaps = part_gaps(track, keep, steps)
+    warnings = [f"{path}: track parts {k} and {k + 1} are {gap / 1000:.1f} km apart; the course joins them with a "
+                f"straight line (check that they belong to one ride)" for k, gap in gaps if gap > PART_GAP_WARN_M]
     report = {
         "points_read": int(track.n_points + track.points_without_position),
         "points_without_position": int(track.points_without_position),
         "duplicates_dropped": int(track.n_points - len(keep)),
         "elevations_interpolated": int(filled),
         "distance_geodesic_m": round(float(steps.sum()), 1),
+        "part_gaps_m": [round(gap, 1) for _, gap in gaps],
+        "longest_step_m": round(float(steps.max()), 1),
         **report,
+        "warnings": warnings,
     }
     meta = {
         "reader": track.format,

@@ -41,11 +41,14 @@ def test_noisy_climb_is_recovered():
     true = np.where(s < 5000, 0.05 * s, 250 - 0.03 * (s - 5000))  # 250 m up, 150 m down
     noisy = true + rng.normal(0.0, 1.0, len(s))
     assert ascent_m(noisy) > 1000  # noise makes the raw count meaningless
-    x, y, z, report = clean_points(s, np.zeros_like(s), noisy, segment_length_m=100.0, smooth_m=150.0,
-                                   deadband_m=3.5, max_grade=0.25)
-    assert report["ascent_after_m"] == pytest.approx(250, rel=0.05)
-    assert report["grade_range_after"][1] < 0.08 and report["grade_range_after"][0] > -0.06
-    assert report["ascent_before_m"] > 1000 and report["segments"] == 100
+    for elevation, options in (("savgol", {"smooth_m": 150.0, "deadband_m": 3.5, "max_grade": 0.25}),
+                               ("road", {"smooth_m": 100.0, "max_grade": 0.25, "curve_m": 3.0})):
+        x, y, z, report = clean_points(s, np.zeros_like(s), noisy, segment_length_m=100.0, elevation=elevation,
+                                       **options)
+        assert report["ascent_after_m"] == pytest.approx(250, rel=0.05), elevation
+        assert report["grade_range_after"][1] < 0.08 and report["grade_range_after"][0] > -0.06
+        assert report["ascent_before_m"] > 1000 and report["segments"] == 100
+        assert report["elevation"] == elevation
 
 
 def test_simplify_keeps_corners_and_drops_straight_points():
@@ -85,17 +88,19 @@ def test_grade_clip_and_report():
     s = np.arange(0.0, 1001.0, 50.0)
     z = np.zeros_like(s)
     z[10:] += 40.0  # a 40 m cliff over one 50 m segment: 80 %
-    x, y, zo, report = clean_points(s, np.zeros_like(s), z, segment_length_m=None, smooth_m=None, max_grade=0.25)
+    x, y, zo, report = clean_points(s, np.zeros_like(s), z, segment_length_m=None, smooth_m=None, max_grade=0.25,
+                                    elevation="savgol")
     assert report["grades_clipped"] == 1
     assert report["grade_range_before"][1] == pytest.approx(0.8)
     assert report["grade_range_after"][1] == pytest.approx(0.25)
     assert zo[-1] == pytest.approx(12.5)
 
 
-def test_nothing_asked_nothing_changed():
+@pytest.mark.parametrize("elevation", ["road", "savgol"])
+def test_nothing_asked_nothing_changed(elevation):
     rng = np.random.default_rng(1)
     x, y, z = np.cumsum(rng.uniform(1, 5, 50)), rng.normal(0, 1, 50), rng.normal(0, 3, 50)
-    xo, yo, zo, report = clean_points(x, y, z, segment_length_m=None, smooth_m=None)
+    xo, yo, zo, report = clean_points(x, y, z, segment_length_m=None, smooth_m=None, elevation=elevation)
     np.testing.assert_array_equal(xo, x)
     np.testing.assert_array_equal(zo, z)
     assert report["grades_clipped"] == 0
@@ -107,6 +112,22 @@ def test_bad_options(option, value):
     kwargs = {"segment_length_m": None, "smooth_m": None, option: value}
     with pytest.raises(InputError, match="must be a non-negative number"):
         clean_points([0, 10, 20], [0, 0, 0], [0, 1, 2], name="c", **kwargs)
+
+
+def test_road_cleaning_reports_what_it_moved():
+    s = np.arange(0.0, 3000.0, 8.0)
+    z = 100 + 0.04 * s
+    z[100] += 30.0  # one bad sample
+    x, y, zo, report = clean_points(s, np.zeros_like(s), z, segment_length_m=100.0, smooth_m=100.0, max_grade=0.25,
+                                    curve_m=3.0)
+    assert report["samples_moved_5m"] == 1 and report["largest_move_m"] == pytest.approx(30.0, abs=0.5)
+    assert report["noise_down_weighted_pct"] == 0.0 and report["noise_max_m"] == 1.0
+    np.testing.assert_allclose(np.diff(zo) / np.diff(x), 0.04, atol=1e-6)  # the road, without its spike
+
+
+def test_unknown_elevation_method():
+    with pytest.raises(InputError, match="unknown elevation method 'kalman'"):
+        clean_points([0, 10, 20], [0, 0, 0], [0, 1, 2], segment_length_m=None, smooth_m=None, elevation="kalman")
 
 
 def test_too_short():

@@ -33,6 +33,9 @@ REAL = [
     "slovenia-hilly-27km-power-hr.tcx.gz",
     "stuttgart-21km-power-hr.gpx",
 ]
+#: Planned courses (elevations from a terrain model); the others are recordings.
+PLANNED = {"riderman-itt-17km-course.gpx", "nice-couillole-stage-course.gpx"}
+VENTOUX = "ventoux-bedoin-nesque-recorded.gpx"
 BUNDLED = TRACKS / "slovenia-hilly-27km-power-hr.tcx.gz"
 AMATEUR = TRACKS / "riders" / "amateur-75kg-cp250.toml"
 
@@ -67,9 +70,17 @@ def test_real_file_distance_and_ascent(name):
     # our hysteresis count is trackstats.py's (duplicates dropped first, so not always to the decimetre)
     assert report["ascent_hysteresis_5m_m"] == pytest.approx(st["ascent_5m_hysteresis_m"], rel=0.005)
     assert report["ascent_before_m"] == pytest.approx(st["ascent_raw_m"], rel=0.01)
-    # the issue's done-when: ascent after cleaning within 10 % of the reference
-    assert course.ascent_m == pytest.approx(st["ascent_5m_hysteresis_m"], rel=0.10)
     assert report["ascent_after_m"] == pytest.approx(course.ascent_m, abs=0.1)
+    # ascent after cleaning.  A planned course's elevations come from a terrain model, without a recorder's
+    # noise: the file is the truth, and the cleaning keeps its climbing (within 2 %, the undulations under
+    # 100 m it takes out).  A recording's cleaned ascent lies between its 5 m hysteresis count, less 10 %
+    # (the count misses real bumps under 5 m: riderman's terrain model has 292 m where the count finds 232),
+    # and its raw ascent, which every noise inflates.  The Ventoux phone record is the exception, checked
+    # below: the multipath of its gorge inflates even the hysteresis count.
+    if name in PLANNED:
+        assert course.ascent_m == pytest.approx(report["ascent_before_m"], rel=0.02)
+    elif name != VENTOUX:
+        assert 0.9 * st["ascent_5m_hysteresis_m"] <= course.ascent_m <= 1.01 * st["ascent_raw_m"]
     lo, hi = report["grade_range_after"]
     assert -0.25 - 1e-9 <= lo and hi <= 0.25 + 1e-9
     assert np.all(np.abs(course.grade) <= np.tan(np.arcsin(0.25 / np.hypot(1, 0.25))) + 1e-9)
@@ -87,6 +98,34 @@ def test_real_file_recorded_power_hr_cadence(name):
     if st["has_hr"]:
         assert rec["heart_rate_bpm_mean"] == pytest.approx(st["hr_mean"], abs=0.05)
     assert rec["cadence_rpm_mean"] == pytest.approx(st["cad_mean"], abs=0.05)
+
+
+def test_no_walls_in_the_nesque_gorges():
+    """Issue 16's done-when: the recorded Ventoux ride has no grade above 15 % in the Gorges de la Nesque.
+
+    The gorge road (km 55-75) climbs and descends at about 4 %; the phone's GPS altitude swings by 20 m over
+    90 m there (tunnels, cliffs), which pacing 0.2's cleaning turned into 104 segments steeper than 20 %.
+    """
+    course = _real_course(VENTOUX)
+    km = course.start_m / 1000.0
+    gorge = (km >= 55) & (km <= 75)
+    assert np.max(np.abs(course.grade[gorge])) <= 0.15
+    # and the road filter says what it did: the gorge's samples are the ones weighed as noise
+    report = course.meta["cleaning"]
+    assert report["elevation"] == "road" and report["noise_max_m"] > 10.0 and report["samples_moved_5m"] > 500
+    # its ascent: below the raw and below the hysteresis count, which the multipath inflates
+    assert course.ascent_m < report["ascent_hysteresis_5m_m"] < report["ascent_before_m"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rider", ["ecmi2009", "amateur-75kg-cp250"])
+def test_the_ventoux_solves_on_the_realistic_model(capsys, rider):
+    """``pacing solve ventoux-bedoin-nesque-recorded.gpx --preset realistic`` at the default segment length."""
+    status, out, err = run(capsys, "solve", shared_real(VENTOUX), "--preset", "realistic", "--rider", rider, "--json",
+                           "--quiet")
+    assert status == 0, err
+    summary = json.loads(out)
+    assert summary["success"] and summary["course_cleaning"]["segment_length_max_m"] == 100.0
 
 
 def test_missing_elevations_of_stuttgart_are_interpolated():
@@ -157,12 +196,16 @@ def test_gpx_power_hr_cadence_by_local_tag_name(tmp_path):
 def test_missing_elevations_interpolated_in_distance(tmp_path):
     pts = line(9, grade_m=1.0)
     holes = [p if i not in (0, 4, 8) else p[:2] + (None,) for i, p in enumerate(pts)]
-    course = read_course(write(tmp_path, "holes.gpx", gpx_doc(holes)), segment_length_m=0, smooth_m=0,
-                         deadband_m=0)
+    f = write(tmp_path, "holes.gpx", gpx_doc(holes))
+    course = read_course(f, segment_length_m=0, smooth_m=0, deadband_m=0, elevation="savgol")
     assert course.meta["cleaning"]["elevations_interpolated"] == 3
     z = course.z_m
     assert z[4] == pytest.approx((z[3] + z[5]) / 2, abs=1e-6)  # evenly spaced points
     assert z[0] == pytest.approx(z[1]) and z[8] == pytest.approx(z[7])  # held at the ends
+    # the road filter bridges the holes by the road's shape: on this straight grade, the grade itself
+    road = read_course(f, segment_length_m=0, smooth_m=0, deadband_m=0)
+    assert road.meta["cleaning"]["elevations_interpolated"] == 3
+    np.testing.assert_allclose(np.diff(road.z_m), 1.0, atol=0.01)
 
 
 def test_duplicates_dropped_and_counted(tmp_path):
@@ -195,6 +238,64 @@ def test_latin1_gpx(tmp_path):
     doc = gpx_doc(line(5), head='<?xml version="1.0" encoding="ISO-8859-1"?>\n').replace("test", "Côte")
     track = read_track(write(tmp_path, "latin.gpx", doc.encode("latin-1")))
     assert track.name == "Côte"
+
+
+@pytest.mark.parametrize("codec, bom", [("utf-16-le", b"\xff\xfe"), ("utf-16-be", b"\xfe\xff"), ("utf-16", b"")])
+def test_utf16_gpx(tmp_path, codec, bom):
+    """A GPX written as UTF-16 with its byte order mark (issue 16: it was refused)."""
+    doc = gpx_doc(line(20), head='<?xml version="1.0" encoding="UTF-16"?>\n').replace("test", "Côte")
+    plain = read_course(write(tmp_path, "a.gpx", gpx_doc(line(20))))
+    data = bom + doc.encode(codec)
+    f = write(tmp_path, "wide.gpx", data)
+    assert sniff_format(data, "wide.txt") == "gpx"
+    course = read_course(f)
+    np.testing.assert_array_equal(course.points(), plain.points())
+    assert course.meta["track_name"] == "Côte"
+
+
+def test_namespace_prefixed_gpx_root(tmp_path):
+    """``<g:gpx xmlns:g="...">``: every element by its local name (issue 16: it was refused)."""
+    doc = gpx_doc(line(20))
+    prefixed = (doc.replace('xmlns="http://www.topografix.com/GPX/1/1"', 'xmlns:g="http://www.topografix.com/GPX/1/1"')
+                .replace("<", "<g:").replace("<g:/", "</g:").replace("<g:?xml", "<?xml"))
+    assert "<g:gpx" in prefixed and "<g:trkpt" in prefixed
+    a = read_course(write(tmp_path, "a.gpx", doc))
+    b = read_course(write(tmp_path, "b.gpx", prefixed))
+    np.testing.assert_array_equal(a.points(), b.points())
+
+
+def test_a_jump_between_tracks_is_reported(capsys, tmp_path):
+    """Two <trk> 55 km apart: joined as before, but the report and stderr say so (issue 16)."""
+    doc = gpx_doc(line(30), line(30, lat0=46.5)).replace("</trkseg><trkseg>", "</trkseg></trk><trk><trkseg>")
+    f = write(tmp_path, "two-rides.gpx", doc)
+    course = read_course(f)
+    report = course.meta["cleaning"]
+    assert report["part_gaps_m"] == [pytest.approx(54_933, rel=1e-3)]  # 0.4935 deg of latitude at 46.25 N
+    assert len(report["warnings"]) == 1 and "track parts 1 and 2 are 54.9 km apart" in report["warnings"][0]
+    status, out, err = run(capsys, "simulate", f, "--power", "250")
+    assert status == 0 and "cleaning" in out
+    assert err.splitlines() == [f"pacing: warning: {report['warnings'][0]}"]
+    # parts that follow on (a device paused and resumed) get no warning
+    near = read_course(write(tmp_path, "paused.gpx", gpx_doc(line(30)[:15], line(30)[15:])))
+    assert near.meta["cleaning"]["warnings"] == [] and near.meta["cleaning"]["part_gaps_m"][0] < 30
+
+
+@pytest.mark.parametrize("name", [n for n in REAL if n.endswith(".gpx")])
+def test_gpx_reader_agrees_with_gpxpy(name):
+    """The streaming GPX reader against gpxpy, an independent GPX library, on every real GPX file."""
+    gpxpy = pytest.importorskip("gpxpy")
+    from pacing.gps import _posix
+
+    path = shared_real(name)
+    ours = read_track(path)
+    theirs = gpxpy.parse(path.read_text(encoding="utf-8"))
+    points = [p for trk in theirs.tracks for seg in trk.segments for p in seg.points]
+    assert ours.n_points == len(points)
+    np.testing.assert_array_equal(ours.lat_deg, [p.latitude for p in points])
+    np.testing.assert_array_equal(ours.lon_deg, [p.longitude for p in points])
+    np.testing.assert_array_equal(ours.ele_m, [np.nan if p.elevation is None else p.elevation for p in points])
+    np.testing.assert_array_equal(ours.time_s, [_posix(p.time) for p in points])
+    assert ours.parts == sum(1 for trk in theirs.tracks for seg in trk.segments if seg.points)
 
 
 # -- TCX ------------------------------------------------------------------------------
@@ -311,7 +412,7 @@ def test_cli_simulate_gpx_with_rider_toml(capsys, tmp_path):
     summary = json.loads(out)
     assert summary["rider"] == "amateur-75kg-cp250"
     cleaning = summary["course_cleaning"]
-    assert cleaning["points_read"] == 200 and cleaning["smooth_m"] == 150.0
+    assert cleaning["points_read"] == 200 and cleaning["smooth_m"] == 100.0 and cleaning["elevation"] == "road"
     assert summary["segments"] == cleaning["segments"]
 
 

@@ -334,7 +334,11 @@ def _course_spec(value, where: str, base: Path) -> CourseSpec:
         if "path" not in value or not isinstance(value["path"], str):
             raise InputError(f"{where}: a course table needs path = \"FILE\"")
         label = value["path"]
-        options = {k: _number(value[k], f"{where}: {k}") for k in COURSE_OPTIONS if k in value}
+        options = {k: value[k] for k in COURSE_OPTIONS if k in value}
+        try:  # checked by the dataclass's own rules (bounds, choices), at load
+            CourseOptions(**options)
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from None
     else:
         raise InputError(f"{where}: a course is a path or a table {{path = ..., segment_length_m = ...}}, "
                          f"got {value!r}")

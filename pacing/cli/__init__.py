@@ -11,6 +11,7 @@ command lives in a module of its own with ``register(subparsers)``.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .. import __version__
@@ -58,6 +59,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"pacing: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader of our output went away (| head): nothing to say, nobody to say it to
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        return 0
     except OSError as exc:  # a path the user gave cannot be read or written: bad input, one line
         if debug:
             raise

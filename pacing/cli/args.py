@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from ..cleaning import CourseOptions
@@ -180,6 +181,9 @@ def print_json(obj) -> None:
 
 
 def print_summary(summary: dict, as_json: bool) -> None:
+    """The summary as a table (or one JSON object); the cleaning's warnings on stderr."""
+    for warning in (summary.get("course_cleaning") or {}).get("warnings", ()):
+        print(f"pacing: warning: {' '.join(str(warning).split())}", file=sys.stderr)
     if as_json:
         print_json(summary)
         return
@@ -195,8 +199,20 @@ def print_summary(summary: dict, as_json: bool) -> None:
     ]
     c = summary.get("course_cleaning")
     if c:  # a GPS (or cleaned CSV) course: what pacing.cleaning did, in one line
-        lo, hi = c["grade_range_after"]
-        lines.insert(1, f"cleaning    ascent {c['ascent_before_m']:.0f} m raw -> {c['ascent_after_m']:.0f} m "
-                        f"(5 m hysteresis {c['ascent_hysteresis_5m_m']:.0f} m), grades {100 * lo:+.0f}..{100 * hi:+.0f} %, "
-                        f"{c.get('duplicates_dropped', 0)} duplicates dropped, {c['grades_clipped']} grades clipped")
+        lines.insert(1, cleaning_line(c))
     print("\n".join(lines))
+
+
+def cleaning_line(c: dict) -> str:
+    """The cleaning report in one line: the ascent, the grades, and what the elevation filter changed."""
+    lo, hi = c["grade_range_after"]
+    head = (f"cleaning    ascent {c['ascent_before_m']:.0f} m raw -> {c['ascent_after_m']:.0f} m "
+            f"(5 m hysteresis {c['ascent_hysteresis_5m_m']:.0f} m), grades {100 * lo:+.0f}..{100 * hi:+.0f} %")
+    if c.get("elevation") == "road":
+        head += (f"; road profile: {c['samples_moved_5m']} samples moved > 5 m (at most {c['largest_move_m']:.0f} m), "
+                 f"{c['noise_down_weighted_pct']:.0f} % weighed as noisy (up to {c['noise_max_m']:.0f} m)")
+    else:
+        head += f", {c['grades_clipped']} grades clipped"
+    if c.get("duplicates_dropped"):
+        head += f", {c['duplicates_dropped']} duplicates dropped"
+    return head

@@ -1,0 +1,261 @@
+"""The road profile behind a noisy elevation record: a robust trend filter with road-design bounds.
+
+Roads are built as straight grades joined by vertical curves: the grade
+is bounded, and it changes gradually, by at most 1 % over K metres of road
+(K, the vertical-curve parameter of road design [1]_, is 2-4 m on a
+mountain road designed for 30-40 km/h and 20 m or more on a main road).
+Grades above 12-16 % are outside the design standards for all but short
+pitches of minor roads [1]_.  A recorded elevation is such a profile plus
+what the recorder adds: wander and drift of a GPS or barometric
+altimeter, steps where it re-calibrates, spikes, multipath of tens of
+metres in a gorge, gaps.
+
+`road_profile` finds the profile h on a grid of `STEP_M` metres of
+distance as the solution of a linear program (HiGHS, exact):
+
+    minimise   sum_i w_i |z_i - h(s_i)|                     misfit (robust: L1)
+             + lam sum_j |g_(j+1) - g_j|                    grade breaks (L1 trend filter [2]_)
+             + mu dx sum_j max(0, |g_j| - steep_grade)      steep grades need evidence
+    subject to |g_j| <= max_grade,  |g_(j+1) - g_j| <= dx / (100 K)
+
+with g_j the grade of grid step j, and w_i the distance each sample
+stands for (so that a 1 Hz record and a route with a point every 50 m
+weigh alike).  What each term does:
+
+* the L1 misfit is a median, not a mean: a spike, a dip or a step moves
+  the profile only as far as it is consistent, and samples without an
+  elevation (dropouts) leave the profile to the road's own shape;
+* the L1 penalty on grade breaks gives straight grades with few breaks,
+  the shape of a road, not the rounded one of a low-pass filter.  An
+  undulation of wavelength W costs ``16 A / W`` of grade breaks and saves
+  ``2 A W / pi`` of misfit, so the filter follows undulations longer than
+  ``W = sqrt(8 pi lam)``, whatever their height: ``lam = smooth_m^2 / (8 pi)``;
+* beyond `steep_grade` a grade costs `steep_cost_m` metres of misfit per
+  metre of road and unit of grade: the profile is steeper than that only
+  where the record insists over a long enough stretch (a real wall does,
+  a barometer step or a multipath dip does not);
+* the hard bounds: no grade beyond `max_grade`, no grade break sharper
+  than a vertical curve of K metres per percent.
+
+The noise is not the same everywhere: a phone in a gorge or under trees
+wanders by tens of metres while the same phone on an open climb is
+right to a metre.  So the program is solved twice (iteratively reweighted
+least absolute deviations):
+
+1. as the profile of a road with gentle vertical curves (`DETECTOR`:
+   undulations under 200 m out, K = 20 m, a main road's): wherever the
+   record wiggles faster than any such road (multipath, wander), its
+   samples lie far from that profile, while a real climb or wall, however
+   steep, is followed;
+2. the local noise scale sigma is the running median of those distances
+   over `NOISE_WINDOW_M` (a median: a single real hairpin or wall does
+   not count, only a record that stays off the road), and each sample's
+   weight is multiplied by ``min(1, (NOISE_FLOOR_M / sigma)^2)``, its
+   inverse variance; the program is solved again with the requested
+   bounds.  Where the record is as good as a barometer nothing changes;
+   where it wanders by 10 m, its samples count a hundred times less and
+   the road's shape decides.
+
+Long courses are solved in blocks of `BLOCK_M` with `OVERLAP_M` of look
+ahead, each block starting from the height and grade where the one before
+ended, so the work and the memory grow linearly with the length and the
+profile has no seams.
+
+References
+----------
+.. [1] AASHTO, "A Policy on Geometric Design of Highways and Streets"
+   (the "Green Book"), 7th ed., 2018: section 3.4.6 (vertical curves,
+   K = L / A) and the maximum grades of chapters 5-8.
+.. [2] S.-J. Kim, K. Koh, S. Boyd and D. Gorinevsky, "l1 trend filtering",
+   SIAM Review 51(2), 339-360, 2009.
+.. [3] P. J. Huber and E. M. Ronchetti, "Robust Statistics", 2nd ed.,
+   Wiley, 2009 (least absolute deviations, iterative reweighting,
+   the median absolute deviation as a scale).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import InputError
+
+#: The grade-break weight when no smoothing is asked for [m^2]: only where no sample decides, the straightest profile.
+TIE_BREAK = 1e-6
+#: Spacing of the profile's grid [m].
+STEP_M = 10.0
+#: Length of one linear program [m] and its look-ahead into the next block [m].
+BLOCK_M = 20_000.0
+OVERLAP_M = 2_000.0
+#: Grades beyond this need evidence [-]: the upper end of the design standards for public roads.
+STEEP_GRADE = 0.15
+#: What a grade beyond `STEEP_GRADE` costs [m of misfit per m of road and unit of grade].
+STEEP_COST_M = 50.0
+#: The profile against which the noise is measured (pass 1): gentle vertical curves (K = 20 m per %, a main
+#: road's), no undulation under 200 m.  A record that wiggles faster than that is not a road.
+DETECTOR = {"smooth_m": 200.0, "max_grade": 0.25, "curve_m": 20.0}
+#: Running median of the distance to that profile over this much road [m] ...
+NOISE_WINDOW_M = 1000.0
+#: ... and the noise scale below which a sample keeps its full weight [m].
+NOISE_FLOOR_M = 1.0
+
+
+def trend_weight(smooth_m: float) -> float:
+    """The weight lam [m^2] of the grade-break penalty that takes out undulations shorter than `smooth_m` [m]."""
+    return smooth_m * smooth_m / (8.0 * math.pi)
+
+
+def sample_weights(s_m) -> np.ndarray:
+    """The distance [m] each sample stands for: half the gaps to its neighbours (at least 0.1 m)."""
+    s = np.asarray(s_m, dtype=float)
+    if len(s) < 2:
+        return np.ones(len(s))
+    gaps = np.diff(s)
+    w = np.empty(len(s))
+    w[0], w[-1] = gaps[0] / 2, gaps[-1] / 2
+    w[1:-1] = (gaps[:-1] + gaps[1:]) / 2
+    return np.maximum(w, 0.1)
+
+
+def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m: float | None,
+                 steep_grade: float | None = STEEP_GRADE, steep_cost_m: float = STEEP_COST_M,
+                 adaptive: bool = True, weights=None, name: str = "course") -> tuple[np.ndarray, np.ndarray, dict]:
+    """The road profile on a grid of `STEP_M` metres (see the module doc).
+
+    Parameters
+    ----------
+    s_m : array_like
+        Distance of each sample [m], non-decreasing, from 0.
+    z_m : array_like
+        Recorded elevation of each sample [m]; NaN where missing.
+    smooth_m : float
+        Undulations shorter than this are taken out [m] (0: no penalty on
+        grade breaks; the bounds alone shape the profile).
+    max_grade : float or None
+        Largest grade of the profile [-] (None or 0: unbounded).
+    curve_m : float or None
+        Road design's K [m per % of grade change] (None or 0: unbounded).
+    steep_grade, steep_cost_m : float
+        Grades beyond `steep_grade` [-] cost `steep_cost_m` (None: free).
+    adaptive : bool
+        Weigh each sample by the local noise scale (pass 1 and 2 of the
+        module doc); False: one pass, every sample by its distance.
+    weights : array_like, optional
+        Weight of each sample (default `sample_weights`).
+    name : str
+        Named in errors.
+
+    Returns
+    -------
+    grid_m, h_m : numpy.ndarray
+        The grid [m], from 0 to the last sample, and the profile on it [m].
+    info : dict
+        ``noise_m``: the local noise scale on the grid [m] (NaN without
+        `adaptive`); ``down_weighted``: the share of samples whose weight
+        the noise scale lowered.
+
+    Raises
+    ------
+    InputError
+        No sample with an elevation.
+    """
+    s = np.asarray(s_m, dtype=float)
+    z = np.asarray(z_m, dtype=float)
+    w = sample_weights(s) if weights is None else np.asarray(weights, dtype=float)
+    known = np.isfinite(z)
+    if not known.any():
+        raise InputError(f"{name}: no point has an elevation; a course needs elevations")
+    length = float(s[-1])
+    m = max(2, int(math.ceil(length / STEP_M)))
+    grid = np.linspace(0.0, length, m + 1)
+    info = {"noise_m": np.full(m + 1, np.nan), "down_weighted": 0.0}
+    if adaptive:
+        _, first = _profile(grid, s[known], z[known], w[known], steep=None, **DETECTOR)
+        sigma = noise_scale(grid, first, s[known], z[known])
+        factor = np.minimum(1.0, (NOISE_FLOOR_M / np.interp(s[known], grid, sigma)) ** 2)
+        w = w.copy()
+        w[known] *= factor
+        info = {"noise_m": sigma, "down_weighted": float(np.mean(factor < 0.99))}
+    steep = (steep_grade, steep_cost_m) if steep_grade else None
+    _, h = _profile(grid, s[known], z[known], w[known], smooth_m=smooth_m, max_grade=max_grade, curve_m=curve_m,
+                    steep=steep)
+    return grid, h, info
+
+
+def noise_scale(grid, h, s, z) -> np.ndarray:
+    """The local noise scale [m] on `grid`: running median of |z - h| over `NOISE_WINDOW_M`, as a standard deviation."""
+    from scipy.ndimage import median_filter
+
+    away = np.abs(z - np.interp(s, grid, h))
+    size = max(1, int(round(NOISE_WINDOW_M / (grid[1] - grid[0])))) | 1
+    return np.maximum(NOISE_FLOOR_M, median_filter(np.interp(grid, s, away), size=size, mode="nearest") / 0.6745)
+
+
+def _profile(grid, s, z, w, *, smooth_m, max_grade, curve_m, steep):
+    """The linear program over `grid`, block by block (module doc)."""
+    m = len(grid) - 1
+    dx = grid[1] - grid[0]
+    lam = trend_weight(smooth_m) if smooth_m else TIE_BREAK  # without any, a stretch without data has no unique height
+    cap = max_grade if max_grade else None
+    bend = dx / (100.0 * curve_m) if curve_m else None
+    h = np.empty(m + 1)
+    block = max(int(round(BLOCK_M / dx)), 50)
+    ahead = max(int(round(OVERLAP_M / dx)), 20)
+    start = 0  # first node of this block's kept part; the nodes start and start + 1 are fixed after the first block
+    while True:
+        stop = min(m, start + block + ahead)
+        keep = m if stop == m else start + block
+        inside = (s >= grid[start]) & (s <= grid[stop])
+        fixed = None if start == 0 else (h[start], h[start + 1])
+        h[start:stop + 1] = _solve_block(grid[start:stop + 1], s[inside], z[inside], w[inside], lam, cap, bend,
+                                         steep, fixed, fallback=float(z[np.argmin(np.abs(s - grid[start]))]))
+        if keep == m:
+            return grid, h
+        start = keep
+
+
+def _solve_block(grid, s, z, w, lam, cap, bend, steep, fixed, fallback):
+    """One linear program: heights h (m + 1), misfits e+ e- (n), grade breaks k+ k- (m - 1), steepness u (m)."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    m = len(grid) - 1
+    dx = (grid[-1] - grid[0]) / m
+    n, nk = len(s), m - 1
+    if n == 0:  # no elevation in this stretch: carry on straight from where the profile is
+        base = fixed[0] if fixed is not None else fallback
+        slope = (fixed[1] - fixed[0]) / dx if fixed is not None else 0.0
+        return base + slope * (grid - grid[0])
+    nu = m if steep is not None else 0
+    pos = np.clip((s - grid[0]) / dx, 0.0, m)
+    j = np.minimum(np.floor(pos).astype(int), m - 1)
+    f = pos - j
+    rows = np.arange(n)
+    A = sp.csr_matrix((np.concatenate([1 - f, f]), (np.concatenate([rows, rows]), np.concatenate([j, j + 1]))),
+                      shape=(n, m + 1))
+    D1 = sp.diags([-np.ones(m), np.ones(m)], [0, 1], shape=(m, m + 1)) / dx
+    D2 = sp.diags([np.ones(nk), -2 * np.ones(nk), np.ones(nk)], [0, 1, 2], shape=(nk, m + 1)) / dx
+    zero = lambda r, c: sp.csr_matrix((r, c))  # noqa: E731
+    eye_n, eye_k, eye_u = sp.identity(n, format="csr"), sp.identity(nk, format="csr"), sp.identity(nu, format="csr")
+    a_eq = sp.vstack([sp.hstack([A, eye_n, -eye_n, zero(n, 2 * nk + nu)]),
+                      sp.hstack([D2, zero(nk, 2 * n), -eye_k, eye_k, zero(nk, nu)])]).tocsc()
+    b_eq = np.concatenate([z, np.zeros(nk)])
+    ub, rhs = [], []
+    if cap is not None:
+        pad = zero(m, 2 * n + 2 * nk + nu)
+        ub += [sp.hstack([D1, pad]), sp.hstack([-D1, pad])]
+        rhs += [np.full(2 * m, cap)]
+    if nu:
+        pad = zero(m, 2 * n + 2 * nk)
+        ub += [sp.hstack([D1, pad, -eye_u]), sp.hstack([-D1, pad, -eye_u])]
+        rhs += [np.full(2 * m, steep[0])]
+    bounds = [(None, None)] * (m + 1) + [(0, None)] * (2 * n) + [(0, bend)] * (2 * nk) + [(0, None)] * nu
+    if fixed is not None:
+        bounds[0] = (fixed[0], fixed[0])
+        bounds[1] = (fixed[1], fixed[1])
+    cost = np.concatenate([np.zeros(m + 1), w, w, np.full(2 * nk, lam), np.full(nu, steep[1] * dx if nu else 0.0)])
+    res = linprog(cost, A_ub=sp.vstack(ub).tocsc() if ub else None, b_ub=np.concatenate(rhs) if rhs else None,
+                  A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if res.status != 0:  # pragma: no cover - feasible by construction: the previous grade can always bend to flat
+        raise RuntimeError(f"road profile: HiGHS did not solve the program ({res.message})")
+    return res.x[:m + 1]

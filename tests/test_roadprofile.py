@@ -1,0 +1,194 @@
+"""The road filter (pacing.roadprofile) against roads built by hand: straight grades, vertical curves, noise.
+
+Each test builds a road whose profile is known exactly (straight grades
+joined by vertical curves, the way roads are built), spoils a record of
+it the way devices do, and checks what the filter recovers, with the
+tolerance and its reason.  The linear program itself is checked against
+an independent evaluation of its objective: no feasible perturbation of
+the solution may lower it (the program is convex, so that is the optimum).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pacing import InputError
+from pacing import roadprofile
+from pacing.roadprofile import road_profile, sample_weights, trend_weight
+
+
+def road(s_m, grades, breaks_m, z0=500.0):
+    """A profile of straight grades `grades` changing at `breaks_m` (sharp breaks), evaluated at `s_m`."""
+    s = np.asarray(s_m, dtype=float)
+    edges = np.concatenate([[0.0], breaks_m, [np.inf]])
+    z = np.full(len(s), z0)
+    for g, a, b in zip(grades, edges[:-1], edges[1:]):
+        z += g * np.clip(s - a, 0.0, b - a)
+    return z
+
+
+def profile(s, z, **kw):
+    opts = {"smooth_m": 100.0, "max_grade": 0.25, "curve_m": 3.0, **kw}
+    grid, h, info = road_profile(s, z, **opts)
+    return grid, h, info
+
+
+def test_a_clean_road_comes_back():
+    s = np.arange(0.0, 6000.0, 8.0)  # a 1 Hz record at 29 km/h
+    z = road(s, [0.02, 0.08, -0.05, 0.0], [1500.0, 3000.0, 4500.0])
+    grid, h, info = profile(s, z)
+    truth = road(grid, [0.02, 0.08, -0.05, 0.0], [1500.0, 3000.0, 4500.0])
+    # the filter rounds each grade break into a vertical curve of at most a few hundred metres
+    # (the L1 trend term, not the bound K, sets its length): elsewhere the record is returned to a decimetre
+    far = np.min(np.abs(grid[:, None] - np.array([1500.0, 3000.0, 4500.0])[None, :]), axis=1) > 200.0
+    assert np.max(np.abs(h - truth)[far]) < 0.1
+    assert np.max(np.abs(h - truth)) < 2.0
+    assert info["down_weighted"] == 0.0  # a clean record is nowhere weighed as noise
+
+
+def test_the_bounds_hold_on_the_grid():
+    rng = np.random.default_rng(16)
+    s = np.arange(0.0, 5000.0, 5.0)
+    z = road(s, [0.30, -0.30, 0.30], [1000.0, 2500.0]) + rng.normal(0.0, 3.0, len(s))
+    grid, h, _ = profile(s, z, max_grade=0.20, curve_m=5.0)
+    g = np.diff(h) / np.diff(grid)
+    assert np.max(np.abs(g)) <= 0.20 + 1e-9
+    dx = grid[1] - grid[0]
+    assert np.max(np.abs(np.diff(g))) <= dx / (100 * 5.0) + 1e-9
+
+
+def test_undulations_shorter_than_smooth_m_go_longer_ones_stay():
+    """The weight lam = W^2 / (8 pi): undulations of wavelength W/2 are taken out, 4 W kept."""
+    s = np.arange(0.0, 8000.0, 5.0)
+    W = 200.0
+    for wavelength, kept in ((W / 2, False), (4 * W, True)):
+        z = 300.0 + 3.0 * np.sin(2 * np.pi * s / wavelength)
+        grid, h, _ = road_profile(s, z, smooth_m=W, max_grade=None, curve_m=None, steep_grade=None, adaptive=False)
+        inner = (grid > 1000) & (grid < 7000)
+        amplitude = 0.5 * np.ptp(h[inner])
+        if kept:
+            assert amplitude > 2.0, amplitude  # most of the 3 m stays
+        else:
+            assert amplitude < 0.5, amplitude  # next to nothing stays
+    assert trend_weight(W) == pytest.approx(W * W / (8 * math.pi))
+
+
+def test_spikes_steps_and_gaps_leave_no_wall():
+    rng = np.random.default_rng(2026)
+    s = np.arange(0.0, 10_000.0, 8.0)
+    truth = road(s, [0.03, 0.06, 0.01], [3000.0, 6000.0])
+    z = truth + rng.normal(0.0, 0.3, len(s))
+    z[400] += 40.0  # a single bad sample
+    z[700:703] -= 25.0  # a three-sample dip
+    z[900:960] = np.nan  # 480 m without elevation
+    grid, h, _ = profile(s, z)
+    on = np.interp(s, grid, h)
+    # the median ignores the spike and the dip: the profile stays within a metre of the road there
+    for i in (400, 701):
+        assert abs(on[i] - truth[i]) < 1.0
+    # across the gap the road's own shape (a straight grade) carries it, to within the noise
+    gap = slice(900, 960)
+    assert np.max(np.abs(on[gap] - truth[gap])) < 1.0
+    assert np.max(np.abs(np.diff(h) / np.diff(grid))) < 0.08  # no wall anywhere: the road's steepest is 6 %
+
+
+@pytest.mark.parametrize("length_m, grade", [(200.0, 0.20), (600.0, 0.20), (1000.0, 0.25)])
+def test_real_walls_stay(length_m, grade):
+    """A wall of the record that holds over hundreds of metres is followed, however steep (within the cap)."""
+    s = np.arange(0.0, 6000.0, 8.0)
+    wall = road(s, [0.0, grade, 0.0], [1500.0, 1500.0 + length_m])
+    grid, h, _ = profile(s, wall)
+    g = np.diff(h) / np.diff(grid)
+    assert np.max(g) == pytest.approx(grade, abs=0.005)
+    top = np.interp(1500.0 + length_m + 300.0, grid, h)
+    assert top == pytest.approx(500.0 + grade * length_m, abs=0.5)  # and the height it climbs
+
+
+def test_a_step_is_no_wall():
+    """A barometer re-calibrated by 20 m between two samples: spread within the steep-grade threshold, not a wall."""
+    s = np.arange(0.0, 4000.0, 8.0)
+    step = road(s, [0.0], []) + np.where(s > 2000, 20.0, 0.0)
+    grid, h, _ = profile(s, step)
+    assert np.max(np.abs(np.diff(h) / np.diff(grid))) <= roadprofile.STEEP_GRADE + 1e-6
+    assert np.interp(3000.0, grid, h) == pytest.approx(520.0, abs=0.5)
+
+
+def test_noisy_stretches_weigh_less():
+    """Multipath of 12 m over 15 s in the middle third: there the road's shape decides, elsewhere the record."""
+    rng = np.random.default_rng(5)
+    s = np.arange(0.0, 15_000.0, 8.0)
+    truth = road(s, [0.02, -0.03], [7500.0])
+    wander = np.zeros(len(s))
+    a = math.exp(-1 / 15.0)
+    for i in range(1, len(s)):
+        wander[i] = a * wander[i - 1] + rng.normal(0.0, 12.0 * math.sqrt(1 - a * a))
+    bad = (s > 5000) & (s < 10_000)
+    z = truth + np.where(bad, wander, 0.0) + rng.normal(0.0, 0.2, len(s))
+    grid, h, info = profile(s, z)
+    noise = np.interp(s, grid, info["noise_m"])
+    assert np.median(noise[bad]) > 5.0 and np.median(noise[s < 4000]) == roadprofile.NOISE_FLOOR_M
+    # grades over 100 m where the record wanders by +-12 m: the true ones are +2 and -3 %
+    x = np.arange(5500.0, 9500.0, 100.0)
+    true_g = np.where(x[:-1] < 7500, 0.02, -0.03)
+    err = np.diff(np.interp(x, grid, h)) / 100.0 - true_g
+    g_u, h_u, _ = road_profile(s, z, smooth_m=100.0, max_grade=0.25, curve_m=3.0, adaptive=False)
+    err_u = np.diff(np.interp(x, g_u, h_u)) / 100.0 - true_g
+    # weighed by the noise, the grades are within a few per cent (RMS 2 % with this seed); unweighted, the
+    # profile follows the wander (RMS 9 %): the weighting is what helps, by a factor of more than 3
+    assert np.sqrt(np.mean(err ** 2)) < 0.03
+    assert np.sqrt(np.mean(err_u ** 2)) > 3 * np.sqrt(np.mean(err ** 2))
+
+
+def test_blocks_have_no_seams(monkeypatch):
+    rng = np.random.default_rng(9)
+    s = np.arange(0.0, 12_000.0, 10.0)
+    z = road(s, [0.04, -0.02, 0.05], [4000.0, 8000.0]) + rng.normal(0.0, 0.5, len(s))
+    monkeypatch.setattr(roadprofile, "BLOCK_M", 3000.0)
+    monkeypatch.setattr(roadprofile, "OVERLAP_M", 1000.0)
+    grid, h, _ = profile(s, z, adaptive=False)
+    monkeypatch.setattr(roadprofile, "BLOCK_M", 1e9)
+    grid1, h1, _ = profile(s, z, adaptive=False)
+    # the blocks see 1 km ahead; what lies beyond can only move the profile by a little
+    assert np.max(np.abs(h - h1)) < 0.2
+    g = np.diff(h) / np.diff(grid)
+    assert np.max(np.abs(np.diff(g))) <= (grid[1] - grid[0]) / 300 + 1e-9  # the curve bound holds across seams
+
+
+def _objective(grid, h, s, z, w, lam, cap, bend, steep):
+    """The program's objective and feasibility, computed here without the solver."""
+    dx = grid[1] - grid[0]
+    g = np.diff(h) / dx
+    k = np.diff(g)
+    feasible = np.all(np.abs(g) <= cap + 1e-9) and np.all(np.abs(k) <= bend + 1e-9)
+    value = (np.sum(w * np.abs(z - np.interp(s, grid, h))) + lam * np.sum(np.abs(k))
+             + steep[1] * dx * np.sum(np.clip(np.abs(g) - steep[0], 0, None)))
+    return value, feasible
+
+
+def test_the_solution_is_optimal():
+    rng = np.random.default_rng(1)
+    s = np.sort(rng.uniform(0.0, 400.0, 60))
+    s[0] = 0.0
+    z = 100 + 0.1 * s + rng.normal(0.0, 2.0, len(s))
+    z[20] += 15.0
+    grid, h, _ = road_profile(s, z, smooth_m=50.0, max_grade=0.25, curve_m=2.0, adaptive=False)
+    w = sample_weights(s)
+    args = (s, z, w, trend_weight(50.0), 0.25, (grid[1] - grid[0]) / 200.0,
+            (roadprofile.STEEP_GRADE, roadprofile.STEEP_COST_M))
+    best, ok = _objective(grid, h, *args)
+    assert ok
+    for _ in range(3000):
+        trial = h + rng.normal(0.0, 0.05, len(h)) * (rng.random(len(h)) < 0.2)
+        value, feasible = _objective(grid, trial, *args)
+        assert not feasible or value >= best - 1e-6
+
+
+def test_no_elevation_is_an_error():
+    with pytest.raises(InputError, match="no point has an elevation"):
+        road_profile([0.0, 10.0, 20.0], [np.nan] * 3, smooth_m=100, max_grade=0.25, curve_m=3, name="c")
+
+
+def test_sample_weights_are_distances():
+    np.testing.assert_allclose(sample_weights([0.0, 10.0, 30.0, 60.0]), [5.0, 15.0, 25.0, 15.0])
