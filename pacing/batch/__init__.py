@@ -215,8 +215,8 @@ def run_batch(manifest: str | Path, out: str | Path, *, jobs: int | None = None,
         A malformed manifest, a bad ``--jobs``, an unreachable cluster.
     """
     t0 = time.perf_counter()
+    executor = _executor(jobs, dask, reuse)  # the flags first: they are cheap to check
     m = load_manifest(manifest)
-    executor = _executor(jobs, dask, reuse)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
