@@ -424,6 +424,21 @@ def part_gaps(track: GpsTrack, keep: np.ndarray, steps_m: np.ndarray) -> list[tu
     return out
 
 
+def report_line(c: dict) -> str:
+    """A cleaning report in one line: the ascent, the grades, and what the elevation filter changed."""
+    lo, hi = c["grade_range_after"]
+    line = (f"ascent {c['ascent_before_m']:.0f} m raw -> {c['ascent_after_m']:.0f} m "
+            f"(5 m hysteresis {c['ascent_hysteresis_5m_m']:.0f} m), grades {100 * lo:+.0f}..{100 * hi:+.0f} %")
+    if "samples_moved_5m" in c:
+        line += (f"; road profile: {c['samples_moved_5m']} samples moved > 5 m (at most {c['largest_move_m']:.0f} m), "
+                 f"{c['noise_down_weighted_pct']:.0f} % weighed as noisy (up to {c['noise_max_m']:.0f} m)")
+    else:
+        line += f", {c['grades_clipped']} grades clipped"
+    if c.get("duplicates_dropped"):
+        line += f", {c['duplicates_dropped']} duplicates dropped"
+    return line
+
+
 def drop_duplicates(lat_deg, lon_deg) -> np.ndarray:
     """Indices of the points kept: each differs in position from the one before."""
     lat, lon = np.asarray(lat_deg), np.asarray(lon_deg)

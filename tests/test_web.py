@@ -130,6 +130,28 @@ def test_uploaded_gpx_equals_cli_and_is_removed(client, capsys, tmp_path):
     assert uploads == [], "uploads are removed once solved"
 
 
+def test_the_page_shows_the_cleaning_line_and_its_warnings(client, capsys, tmp_path):
+    """Two tracks 55 km apart: the page carries the CLI's cleaning line and the warning, by the file's own name."""
+    from pacing import read_course
+    from pacing.cleaning import report_line
+
+    hill = gpx_hill()
+    far = hill.replace('lat="46.', 'lat="46.5').replace("<name>hill</name>", "")  # the same hill 0.5 deg north
+    body = far[far.index("<trk>"):far.index("</gpx>")]
+    doc = hill.replace("</gpx>", body + "</gpx>")
+    path = tmp_path / "two rides.gpx"
+    path.write_text(doc, encoding="utf-8")
+    r = client.post("/api/solve", data={"method": "constant"},
+                    files={"course_file": ("Two Rides.gpx", doc.encode(), "application/gpx+xml")})
+    assert r.status_code == 200, r.text
+    course = r.json()["course"]
+    report = read_course(path).meta["cleaning"]
+    assert course["cleaning_line"] == f"Cleaning: {report_line(report)}."
+    assert len(course["warnings"]) == 1 and "km apart" in course["warnings"][0]
+    assert course["warnings"][0].startswith("Two Rides.gpx") and "/" not in course["warnings"][0]
+    capsys.readouterr()
+
+
 def test_rider_fields_change_the_solve(client, capsys, tmp_path):
     fields = {"mass_kg": "75", "cp_w": "250", "pmax_w": "900", "awc_j": "18000", "cda_m2": "0.32",
               "crr": "0.004", "rho_kg_m3": "1.2"}

@@ -199,20 +199,7 @@ def print_summary(summary: dict, as_json: bool) -> None:
     ]
     c = summary.get("course_cleaning")
     if c:  # a GPS (or cleaned CSV) course: what pacing.cleaning did, in one line
-        lines.insert(1, cleaning_line(c))
+        from ..cleaning import report_line
+
+        lines.insert(1, f"cleaning    {report_line(c)}")
     print("\n".join(lines))
-
-
-def cleaning_line(c: dict) -> str:
-    """The cleaning report in one line: the ascent, the grades, and what the elevation filter changed."""
-    lo, hi = c["grade_range_after"]
-    head = (f"cleaning    ascent {c['ascent_before_m']:.0f} m raw -> {c['ascent_after_m']:.0f} m "
-            f"(5 m hysteresis {c['ascent_hysteresis_5m_m']:.0f} m), grades {100 * lo:+.0f}..{100 * hi:+.0f} %")
-    if c.get("elevation") == "road":
-        head += (f"; road profile: {c['samples_moved_5m']} samples moved > 5 m (at most {c['largest_move_m']:.0f} m), "
-                 f"{c['noise_down_weighted_pct']:.0f} % weighed as noisy (up to {c['noise_max_m']:.0f} m)")
-    else:
-        head += f", {c['grades_clipped']} grades clipped"
-    if c.get("duplicates_dropped"):
-        head += f", {c['duplicates_dropped']} duplicates dropped"
-    return head

@@ -67,6 +67,19 @@ def _rounded(a, digits: int) -> list:
     return [round(float(x), digits) for x in np.asarray(a, dtype=float)]
 
 
+def _cleaning_notes(report: dict | None, job: dict) -> dict:
+    """The CLI's cleaning line and the cleaning's warnings, naming the file as the user knows it."""
+    if not report:
+        return {}
+    from ..cleaning import report_line
+
+    def named(text: str) -> str:
+        return text.replace(str(job["path"]), job["display_name"])
+
+    line = report_line(report)
+    return {"cleaning_line": named(f"Cleaning: {line}."), "warnings": [named(w) for w in report.get("warnings", ())]}
+
+
 def run_solve(job: dict) -> dict:
     """Solve one course for the page (runs in a child process).
 
@@ -129,7 +142,8 @@ def run_solve(job: dict) -> dict:
         **gain(result, base),
         "model": model.describe(),
         "course": {"name": job["display_name"], "length_m": c.length_m, "ascent_m": c.ascent_m,
-                   "segments": c.n_segments, "cleaned": "cleaning" in c.meta},
+                   "segments": c.n_segments, "cleaned": "cleaning" in c.meta,
+                   **_cleaning_notes(c.meta.get("cleaning"), job)},
         "profile": {
             "distance_km": _rounded(c.cumulative_m / 1000.0, 5),
             "elevation_m": _rounded(c.z_m, 2),

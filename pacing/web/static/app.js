@@ -151,6 +151,10 @@ function render(data) {
   $("result-title").textContent = `${c.name}: ${(c.length_m / 1000).toFixed(2)} km, ` +
     `${c.ascent_m.toFixed(0)} m of climbing, ${c.segments} segments; rider ${s.rider}; model ${s.model}; ` +
     `${METHOD_NAMES[s.method]}`;
+  // what the cleaning of a GPS file did, and its warnings (parts of the file far apart, ...)
+  const notes = [c.cleaning_line, ...(c.warnings || [])].filter(Boolean);
+  $("course-notes").textContent = notes.join(" ");
+  $("course-notes").hidden = notes.length === 0;
   $("summary-time-hms").textContent = s.time_hms;
   $("summary-time-s").textContent = s.total_time_s.toFixed(1);
   $("summary-gain-s").textContent = `${data.gain_s.toFixed(1)} s`;
