@@ -435,6 +435,8 @@ def parse_fit(data: bytes, path="track.fit") -> GpsTrack:
                     "power": _fit_number(frame, "power"), "hr": _fit_number(frame, "heart_rate"),
                     "cad": _fit_number(frame, "cadence"),
                 })
+    except InputError:  # our own limit (more than MAX_POINTS), already one line naming the file
+        raise
     except fitdecode.FitEOFError as exc:
         raise InputError(f"{path}: truncated FIT file ({_one_line(exc)})") from None
     except fitdecode.FitCRCError as exc:

@@ -7,7 +7,9 @@ from these fields (`pacing.options`).
 """
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import os
 import sys
 import tempfile
@@ -25,6 +27,16 @@ from ..validate import check_array, check_number
 FORBIDDEN_IPOPT_OPTIONS = ("output_file", "option_file_name", "print_options_documentation")
 
 
+def _flush_c_stdio() -> None:
+    """fflush(NULL): the C library's buffered output written out (a no-op where there is no libc)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
 @contextmanager
 def _c_stdout():
     """What C code prints on file descriptor 1 meanwhile, in a file (IPOPT prints option errors there)."""
@@ -35,6 +47,7 @@ def _c_stdout():
         try:
             yield captured
         finally:
+            _flush_c_stdio()  # what C buffered goes to the file, not to the terminal once fd 1 is back
             os.dup2(saved, 1)
             os.close(saved)
 
@@ -45,7 +58,8 @@ def _ipopt_error(key: str, value) -> str | None:
     import casadi as ca
 
     x = ca.MX.sym("x")
-    with _c_stdout() as printed:
+    python_side = io.StringIO()  # CasADi's Python bindings send IPOPT's journal to sys.stdout
+    with _c_stdout() as printed, contextlib.redirect_stdout(python_side):
         try:
             ca.nlpsol("pacing_option_check", "ipopt", {"x": x, "f": x * x},
                       {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", key: value}})
@@ -54,7 +68,7 @@ def _ipopt_error(key: str, value) -> str | None:
         else:
             return None
         printed.seek(0)
-        said = printed.read().decode("utf-8", "replace")
+        said = printed.read().decode("utf-8", "replace") + "\n" + python_side.getvalue()
     for line in said.splitlines():  # "Setting: "99" is not a valid setting for Option: print_level. ..."
         if line.strip().startswith(("Setting:", "Tried to set")):
             return " ".join(line.split())
