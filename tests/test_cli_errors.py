@@ -250,3 +250,43 @@ def test_failed_run_keeps_what_was_written(capsys, tmp_path):
     # and a run that fails never creates its --out folder
     status, _, _ = run(capsys, "simulate", bad_track, "--power", "300", "--out", tmp_path / "new")
     assert status == 2 and not (tmp_path / "new").exists()
+
+
+_WARN_THEN = """
+import sys
+import numpy as np
+import pacing.cli.solve as solve
+from pacing import InputError
+from pacing.cli import main
+
+def command(args):
+    np.float64(1e308) * 10.0  # RuntimeWarning: overflow
+    print("output")
+    if sys.argv[1] == "fail":
+        raise InputError("t.csv: the real reason")
+    return 0
+
+solve.cmd_simulate = command
+raise SystemExit(main(["simulate", "t.csv", "--power", "300"] + sys.argv[2:]))
+"""
+
+
+@pytest.mark.parametrize("outcome", ["fail", "succeed", "debug"])
+def test_numeric_warnings_never_precede_the_error_line(outcome):
+    """A RuntimeWarning met on the way to an error is dropped; on success it comes after the output."""
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+
+    extra = ["--debug"] if outcome == "debug" else []
+    proc = subprocess.run([sys.executable, "-c", _WARN_THEN, "succeed" if outcome == "succeed" else "fail", *extra],
+                          capture_output=True, text=True, timeout=120, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    if outcome == "fail":
+        assert (proc.returncode, proc.stdout, proc.stderr) == (2, "output\n", "pacing: error: t.csv: the real reason\n")
+    elif outcome == "succeed":
+        assert proc.returncode == 0 and proc.stdout == "output\n"
+        assert "RuntimeWarning: overflow" in proc.stderr
+    else:  # --debug: the warning, then the traceback
+        assert proc.returncode == 1
+        assert proc.stderr.index("RuntimeWarning: overflow") < proc.stderr.index("Traceback")

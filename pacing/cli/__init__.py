@@ -11,8 +11,10 @@ command lives in a module of its own with ``register(subparsers)``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+import warnings
 
 from .. import __version__
 from ..errors import PacingError, SolveError
@@ -43,12 +45,56 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split("\n")).replace("\r", " ")
 
 
+#: Numeric warnings held back during a command, at most (the rest are counted).
+HELD_WARNINGS = 20
+
+
+@contextlib.contextmanager
+def held_runtime_warnings(show_on_error: bool = False):
+    """Hold back numpy's RuntimeWarnings (overflow, invalid value) while a command runs.
+
+    On success they are shown after the output; when the command fails they
+    are dropped (unless `show_on_error`, for ``--debug``), so that the error
+    line is the only line: the error says what was wrong, the warnings were
+    only its symptoms.  Other warnings pass through as they come.
+    """
+    held: list = []
+    more = 0
+    show = warnings.showwarning
+
+    def hold(message, category, filename, lineno, file=None, line=None):
+        nonlocal more
+        if not issubclass(category, RuntimeWarning):
+            return show(message, category, filename, lineno, file, line)
+        if len(held) < HELD_WARNINGS:
+            held.append((message, category, filename, lineno))
+        else:
+            more += 1
+
+    def replay():
+        for message, category, filename, lineno in held:
+            show(message, category, filename, lineno)
+        if more:
+            print(f"pacing: {more} more numeric warnings", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = hold
+        try:
+            yield
+        except BaseException:
+            if show_on_error:
+                replay()
+            raise
+    replay()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = get_parser()
     args = parser.parse_args(argv)
     debug = getattr(args, "debug", False)
     try:
-        return int(args.func(args) or 0)
+        with held_runtime_warnings(show_on_error=debug):
+            return int(args.func(args) or 0)
     except SolveError as exc:
         if debug:
             raise
