@@ -119,13 +119,22 @@ def test_no_walls_in_the_nesque_gorges():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("rider", ["ecmi2009", "amateur-75kg-cp250"])
-def test_the_ventoux_solves_on_the_realistic_model(capsys, rider):
-    """``pacing solve ventoux-bedoin-nesque-recorded.gpx --preset realistic`` at the default segment length."""
+def test_the_ventoux_solves_on_the_realistic_model(capsys, tmp_path, rider):
+    """``pacing solve ventoux-bedoin-nesque-recorded.gpx --preset realistic`` at the default segment length.
+
+    It succeeds, and the plan it writes (``segments.csv``, read back with the csv module) has no grade above
+    15 % in the Gorges de la Nesque, km 55-75 (issue 16's done-when).
+    """
+    import csv
+
     status, out, err = run(capsys, "solve", shared_real(VENTOUX), "--preset", "realistic", "--rider", rider, "--json",
-                           "--quiet")
+                           "--quiet", "--out", tmp_path)
     assert status == 0, err
     summary = json.loads(out)
     assert summary["success"] and summary["course_cleaning"]["segment_length_max_m"] == 100.0
+    with (tmp_path / "segments.csv").open(newline="") as fh:
+        gorge = [abs(float(r["grade"])) for r in csv.DictReader(fh) if 55_000 <= float(r["start_m"]) <= 75_000]
+    assert len(gorge) > 200 and max(gorge) <= 0.15
 
 
 def test_missing_elevations_of_stuttgart_are_interpolated():
@@ -275,6 +284,8 @@ def test_a_jump_between_tracks_is_reported(capsys, tmp_path):
     status, out, err = run(capsys, "simulate", f, "--power", "250")
     assert status == 0 and "cleaning" in out
     assert err.splitlines() == [f"pacing: warning: {report['warnings'][0]}"]
+    status, out, err = run(capsys, "simulate", f, "--power", "250", "--json")  # and the summary carries it
+    assert status == 0 and json.loads(out)["course_cleaning"]["warnings"] == report["warnings"]
     # parts that follow on (a device paused and resumed) get no warning
     near = read_course(write(tmp_path, "paused.gpx", gpx_doc(line(30)[:15], line(30)[15:])))
     assert near.meta["cleaning"]["warnings"] == [] and near.meta["cleaning"]["part_gaps_m"][0] < 30
