@@ -32,8 +32,9 @@ true polyline):
 
 * grade RMSE per 100 m: the grades of consecutive 100 m of road, cleaned
   against true;
-* the steepest segment: the largest grade of the cleaned course's own
-  segments (what a solver sees), against the steepest 100 m of the true road;
+* the steepest 100 m of the cleaned course against the true road's, and
+  each cleaned segment's grade (what a solver sees) against the steepest
+  stretch of the true road of its length where it lies (`segment_excess`);
 * ascent: the cleaned course's climbing against the true road's;
 * the optimal time: the NLP (report's model, rider
   ``amateur-75kg-cp250``) on the cleaned course against the NLP on the
@@ -250,9 +251,33 @@ def score(truth: Truth, course, track) -> dict:
         "steepest_pct": 100.0 * steepest_100m(course.cumulative_m, course.z_m),
         "true_steepest_pct": 100.0 * truth.steepest_100m(),
         "steepest_segment_pct": 100.0 * float(np.abs(course.grade).max()),
+        "excess_pct": 100.0 * segment_excess(truth, course, s_true),
         "ascent_m": course.ascent_m,
         "true_ascent_m": truth.ascent_m(),
     }
+
+
+def segment_excess(truth: Truth, course, s_true: np.ndarray, slack_m: float = 100.0) -> float:
+    """How much steeper than the true road the cleaned course's steepest segment is, where it lies [-].
+
+    Each cleaned segment's |grade| (what a solver sees) against the steepest
+    stretch of the true road of the same length within `slack_m` of it (the
+    cleaning may move a ramp's start by that much, and the projection onto
+    the true road is good to a few metres); the largest difference over the
+    course.  At most 0.03 is the issue's "no segment steeper than the true
+    road + 3 %".
+    """
+    worst = -np.inf
+    grade = np.abs(course.grade)
+    for i in range(len(grade)):
+        a, b = sorted((s_true[i], s_true[i + 1]))
+        length = max(b - a, 10.0)
+        starts = np.arange(max(a - slack_m, 0.0), min(b + slack_m, truth.s_m[-1]) - length + 1e-9, 2.0)
+        if not len(starts):
+            continue
+        true = np.abs(np.interp(starts + length, truth.s_m, truth.z_m) - np.interp(starts, truth.s_m, truth.z_m))
+        worst = max(worst, grade[i] - true.max() / length)
+    return float(worst)
 
 
 def optimal_time_s(course) -> float:
@@ -302,7 +327,7 @@ def _clean_track(truth: Truth):
 
 def _row_text(r: dict) -> str:
     return (f"{r['course']:<10} {r['case']:<9} {r['cleaning']:<6} rmse {r['rmse_pct']:5.2f} %  steepest "
-            f"{r['steepest_pct']:5.1f} % (true {r['true_steepest_pct']:4.1f})  "
+            f"{r['steepest_pct']:5.1f} % (true {r['true_steepest_pct']:4.1f}, segment excess {r['excess_pct']:+.1f})  "
             f"ascent {r['ascent_m']:6.0f} m (true {r['true_ascent_m']:6.0f})  time {r['time_error_s']:+7.1f} s  "
             f"{r['wall_s']:.1f} s")
 
@@ -356,12 +381,15 @@ def table(rows: list[dict], gorge: dict | None = None) -> str:
         f"{new['curve_m']:g} m per %, grades within {100 * new['max_grade']:g} %, beyond "
         f"{100 * roadprofile.STEEP_GRADE:g} % only on evidence, samples weighed "
         "by the local noise).  Against the true road: grade RMSE over consecutive 100 m; the steepest 100 m "
-        "of the cleaned course against the true road's steepest 100 m; ascent against the true ascent; "
+        "of the cleaned course against the true road's steepest 100 m; how much steeper than the true road "
+        "each cleaned segment is where it lies (its |grade| less that of the steepest stretch of true road of "
+        "its length within 100 m of it; the largest over the course); ascent against the true ascent; "
         f"the optimal time (NLP, report's model, rider `{RIDER}`) against the optimal time on the true road.",
         "",
         "| course | noise | grade RMSE per 100 m, today / new [%] | steepest 100 m, today / new / true [%] "
+        "| steepest segment above the true road there, today / new [%] "
         "| ascent, today / new / true [m] | optimal time error, today / new [s] |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
     ]
     worse, walls, ascent, timing = [], [], [], []
     for course, case in keys:
@@ -372,17 +400,19 @@ def table(rows: list[dict], gorge: dict | None = None) -> str:
             ascent.append(f"{course}/{case}")
         if case != "none" and not abs(b["time_error_s"]) < abs(a["time_error_s"]):
             timing.append(f"{course}/{case}")
-        if case != "none" and b["steepest_pct"] > b["true_steepest_pct"] + 3.0:
+        if case != "none" and (b["steepest_pct"] > b["true_steepest_pct"] + 3.0 or b["excess_pct"] > 3.0):
             walls.append(f"{course}/{case}")
         mark = "**" if b["rmse_pct"] < a["rmse_pct"] else ""
         lines.append(
             f"| {course} | {case} | {a['rmse_pct']:.2f} / {mark}{b['rmse_pct']:.2f}{mark} "
             f"| {a['steepest_pct']:.1f} / {b['steepest_pct']:.1f} / {b['true_steepest_pct']:.1f} "
+            f"| {a['excess_pct']:+.1f} / {b['excess_pct']:+.1f} "
             f"| {a['ascent_m']:.0f} / {b['ascent_m']:.0f} / {b['true_ascent_m']:.0f} "
             f"| {a['time_error_s']:+.0f} / {b['time_error_s']:+.0f} |")
     lines += ["", (f"The new defaults have the lower grade RMSE on every noise case" if not worse else
                    f"The new defaults do NOT beat today's on: {', '.join(worse)}") + "; "
-              + ("no cleaned course is steeper than its true road + 3 % on any noise case."
+              + ("no cleaned course, and no segment of one, is steeper than its true road + 3 % on any noise "
+                 "case."
                  if not walls else f"steeper than the true road + 3 % on: {', '.join(walls)}.")
               + " The ascent is closer to the true one " + ("on every noise case" if not ascent else
                                                           f"on all noise cases but {', '.join(ascent)}")
