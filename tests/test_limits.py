@@ -287,3 +287,40 @@ def test_ipopt_options_are_checked_when_given(capfd):
     assert NLPOptions(ipopt_options={"tol": 1e-9, "mu_strategy": "monotone"}).ipopt_options["tol"] == 1e-9
     out, err = capfd.readouterr()
     assert "Setting" not in out and "mu_strategy" not in out  # what IPOPT printed about them was caught
+
+
+# -- the limits as docs/cli.md states them ------------------------------------------------------------------
+def _limits_section() -> str:
+    text = (ROOT / "docs" / "cli.md").read_text()
+    return " ".join(text[text.index("## Limits"):text.index("## Bad input")].split())
+
+
+def test_docs_state_the_limits():
+    """docs/cli.md "Limits" states the code's limits: a change to one without the other fails here."""
+    doc = _limits_section()
+    assert f"from **{limits.MIN_SEGMENT_LENGTH_M:g} m** to" in doc
+    assert f"at least **{limits.MIN_DELTA_P_W:g} W**" in doc
+    assert f"at most **{limits.MAX_CASES:,} cases**" in doc
+    for value in (limits.MAX_POINTS, limits.MAX_SEGMENTS, limits.MAX_FILE_BYTES, limits.MAX_HEURISTIC_LEVELS):
+        assert f"{value:,}" in doc, value
+    assert f"{limits.MAX_LENGTH_M / 1000:,.0f} km" in doc and f"1-{limits.MAX_JOBS}" in doc
+
+
+def test_docs_state_every_bound_of_the_rider_and_the_model():
+    import dataclasses
+
+    from pacing.model import Model
+    from pacing.rider import Rider
+
+    doc = _limits_section()
+    skip = {"temperature_c", "wind_from_deg", "max_speed_ms", "wind_speed_ms"}  # stated in other words or units
+    checked = 0
+    for cls in (Rider, Model):
+        for f in dataclasses.fields(cls):
+            spec = f.metadata["spec"]
+            if f.name in skip or spec.high is None:
+                continue
+            low = 0 if spec.low is None else spec.low
+            assert f"{low:,g}-{spec.high:,g}" in doc, (cls.__name__, f.name, low, spec.high)
+            checked += 1
+    assert checked >= 13
