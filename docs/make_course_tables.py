@@ -9,9 +9,11 @@ trackstats.py, an independent standard-library program):
   length), ascent before and after cleaning against the 5 m hysteresis
   reference, and the constant-power and optimal times of the rider
   ``tracks/riders/amateur-75kg-cp250.toml``, each from the command shown;
-* ``courses.md``: how the ascent after cleaning depends on the smoothing
-  window and the dead band, and how much length uniform resampling would
-  lose, the evidence for the defaults.
+* ``courses.md``: how the ascent and the steepest grades after cleaning
+  depend on the road filter's scale and vertical curve (against pacing
+  0.2's Savitzky-Golay cleaning), and how much length uniform resampling
+  would lose: the evidence for the defaults, beside the benchmark on
+  noisy copies of known roads (``benchmarks/bench_cleaning.py``).
 
 Run with pacing installed (``make venv``), from the repository root:
 ``.venv/bin/python docs/make_course_tables.py`` (a minute or two; it needs
@@ -30,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from pacing import cleaning
-from pacing.geodesy import geodesic_steps, local_east_north
+from pacing.geodesy import local_east_north
 from pacing.io import read_track
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,7 +101,9 @@ def validation_section(stats: dict) -> str:
         rows_b.append(
             f"| {SHORT[name]} | {c['points_read']} | {c['duplicates_dropped']} | {c['points_without_position']} "
             f"| {c['elevations_interpolated']} | {c['segments']} ({c['segment_length_mean_m']:.0f} m) "
-            f"| {100 * lo0:.0f} / {100 * hi0:.0f} % | {100 * lo1:.0f} / {100 * hi1:.0f} % | {c['grades_clipped']} |")
+            f"| {100 * lo0:.0f} / {100 * hi0:.0f} % | {100 * lo1:.0f} / {100 * hi1:.0f} % "
+            f"| {c['samples_moved_5m']} ({c['largest_move_m']:.0f} m) | {c['noise_down_weighted_pct']:.0f} % "
+            f"({c['noise_max_m']:.0f} m) |")
     head = f"""## Real courses (issue 5)
 
 Every file of `../shared/tracks/real/` loads and solves.  Reference values
@@ -107,8 +111,13 @@ come from that folder's `stats.json` (its `trackstats.py`, an independent
 standard-library program): the haversine length on a sphere of radius
 6371.0088 km, and the ascent counted with a 5 m hysteresis.  Ours: WGS84
 geodesic distance of the cleaned course, and its ascent after the default
-cleaning (segments of at most 100 m, Savitzky-Golay 150 m, dead band
-3.5 m, grades clipped to +-25 %; `docs/courses.md` says why).  Rider:
+cleaning (segments of at most 100 m; the road filter, `pacing.roadprofile`:
+undulations under 100 m out, vertical curves of K = 3 m per %, grades
+within 25 % and beyond 15 % only on evidence, samples weighed by the local
+noise; `docs/courses.md` says why).  The 5 m hysteresis misses real bumps
+under 5 m (the terrain model of riderman climbs 292 m where it counts
+232) and counts a recorder's wander as climbing (Ventoux): it brackets the
+truth, it is not the truth.  Rider:
 `{RIDER}` (83 kg with the bike, CP 250 W, W' 15 kJ); "constant" rides
 at CP, so it ends fresh, and "optimal" is the NLP, which ends with the
 capacity spent.  Only the Slovenia ride is bundled (`tracks/README.md` has
@@ -119,10 +128,13 @@ the licences); the others are read from `../shared/tracks/real/`.
 """
     mid = """
 What the cleaning did (`course_cleaning` in every `--json` summary);
-grades are per segment, before = the raw elevation on the same segments:
+grades are per segment, before = the raw elevation on the same segments;
+"moved" counts the samples the road profile lies more than 5 m from (and
+the largest such distance), "noisy" the share of samples weighed down as
+noise (and the largest local noise scale):
 
-| file | points | duplicates | no position | elevations filled | segments (mean length) | grade before | grade after | clipped |
-|---|---|---|---|---|---|---|---|---|
+| file | points | duplicates | no position | elevations filled | segments (mean length) | grade before | grade after | moved > 5 m | noisy |
+|---|---|---|---|---|---|---|---|---|---|
 """
     tail = f"""
 Commands, for any row: `pacing solve TRACK --method constant --rider {RIDER} --json`
@@ -132,43 +144,52 @@ bundled ride and `../shared/tracks/real/<file>` for the others.
 Notes.  The distances agree within 0.3 %: geodesic and haversine differ
 by up to 0.5 % by latitude and heading, and the resampling keeps every
 corner within 2 m.  The Ventoux phone recording is the worst elevation in
-the set: in the Gorges de la Nesque (km 62-76) its GPS altitude wanders
-+-30 m over a few hundred metres, so grades of +-25 % remain after
-cleaning and are clipped, and the descents reach speeds no rider would
-hold; a planned course of that road would be the one to pace on.  The
-table is written by `docs/make_course_tables.py`.
+the set: in the Gorges de la Nesque (km 62-76) its GPS altitude swings by
+20-40 m over a few hundred metres (tunnels, cliffs) while the rider holds
+35-40 km/h; the road filter weighs those samples as noise and the gorge's
+grades stay within -10..+11 % (pacing 0.2 left 104 segments beyond 20 %
+there).  The table is written by `docs/make_course_tables.py`.
 """
     return head + "\n".join(rows_a) + "\n" + mid + "\n".join(rows_b) + "\n" + tail
 
 
 def sweep_section(stats: dict) -> str:
-    """Ascent error against the smoothing window and the dead band, and the length kept by resampling."""
+    """Ascent and steepest grade against the road filter's settings, and the length kept by resampling."""
     prepared = {}
     for name in ORDER:
         track = read_track(REAL / name)
         keep = cleaning.drop_duplicates(track.lat_deg, track.lon_deg)
         lat, lon = track.lat_deg[keep], track.lon_deg[keep]
-        steps, _ = geodesic_steps(lat, lon)
-        z, _ = cleaning.fill_elevation(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep])
         x, y = local_east_north(lat, lon)
-        prepared[name] = (x, y, z)
+        prepared[name] = (x, y, np.asarray(track.ele_m[keep], dtype=float))
 
-    windows, bands = (0, 100, 150, 200, 300), (0, 2.5, 3.5, 5.0)
-    header = "| Savitzky-Golay window | dead band | " + " | ".join(SHORT[n] for n in ORDER) + " | worst |"
-    lines = [header, "|" + "---|" * (len(ORDER) + 3)]
-    for w in windows:
-        for b in bands:
-            errs = []
-            for name in ORDER:
-                x, y, z = prepared[name]
-                *_, rep = cleaning.clean_points(x, y, z, segment_length_m=cleaning.SEGMENT_LENGTH_M, smooth_m=w,
-                                                deadband_m=b, max_grade=cleaning.MAX_GRADE)
-                ref = stats[name]["ascent_5m_hysteresis_m"]
-                errs.append(100 * (rep["ascent_after_m"] / ref - 1))
-            worst = max(errs, key=abs)
-            mark = "**" if (w, b) == (cleaning.SMOOTH_M, cleaning.DEADBAND_M) else ""
-            lines.append(f"| {mark}{w:g} m{mark} | {mark}{b:g} m{mark} | " + " | ".join(f"{e:+.1f}" for e in errs)
-                         + f" | {mark}{worst:+.1f}{mark} |")
+    settings = [("savgol", 150.0, None, 3.5, "pacing 0.2: Savitzky-Golay 150 m, dead band 3.5 m")]
+    settings += [("road", w, k, 0.0, f"road, {w:g} m, K = {k:g} m") for w in (50.0, 100.0, 200.0) for k in (1.0, 3.0, 10.0)]
+    default = ("road", cleaning.ROAD_SMOOTH_M, cleaning.ROAD_CURVE_M)
+    header = ("| cleaning | " + " | ".join(SHORT[n] for n in ORDER) + " | Nesque, km 55-75 |")
+    lines = [header, "|" + "---|" * (len(ORDER) + 2)]
+    for method, w, k, band, label in settings:
+        cells, gorge = [], ""
+        for name in ORDER:
+            x, y, z = prepared[name]
+            if method == "savgol":
+                known = np.isfinite(z)
+                s_ = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+                z = np.interp(s_, s_[known], z[known])
+            xo, yo, zo, rep = cleaning.clean_points(x, y, z, segment_length_m=cleaning.SEGMENT_LENGTH_M, smooth_m=w,
+                                                    deadband_m=band, max_grade=cleaning.MAX_GRADE, curve_m=k,
+                                                    elevation=method)
+            st = stats[name]
+            steepest = 100 * max(abs(rep["grade_range_after"][0]), abs(rep["grade_range_after"][1]))
+            cells.append(f"{rep['ascent_after_m']:.0f} m ({100 * (rep['ascent_after_m'] / st['ascent_5m_hysteresis_m'] - 1):+.0f} %), "
+                         f"{steepest:.0f} %")
+            if name == "ventoux-bedoin-nesque-recorded.gpx":
+                s_out = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xo), np.diff(yo)))])
+                mid = (s_out[:-1] >= 55_000) & (s_out[:-1] <= 75_000)
+                g = np.diff(zo)[mid] / np.hypot(np.diff(xo), np.diff(yo))[mid]
+                gorge = f"{100 * g.min():+.0f}..{100 * g.max():+.0f} %"
+        mark = "**" if (method, w, k) == default else ""
+        lines.append(f"| {mark}{label}{mark} | " + " | ".join(cells) + f" | {gorge} |")
 
     length = ["| resampling | " + " | ".join(SHORT[n] for n in ORDER) + " |", "|" + "---|" * (len(ORDER) + 1)]
     for label, seg, tol in (("uniform, 50 m", 50.0, None), ("uniform, 100 m", 100.0, None),
@@ -184,8 +205,9 @@ def sweep_section(stats: dict) -> str:
             kept = np.hypot(np.diff(np.interp(so, s, x)), np.diff(np.interp(so, s, y))).sum()
             cells.append(f"{100 * (kept / s[-1] - 1):+.2f} % ({len(so) - 1})")
         length.append(f"| {label} | " + " | ".join(cells) + " |")
-    return ("Ascent after cleaning minus the 5 m hysteresis reference [%], segments of at most 100 m,\n"
-            "grades clipped to +-25 % (the default in bold):\n\n" + "\n".join(lines)
+    return ("Ascent after cleaning (and against the 5 m hysteresis count), and the steepest segment, segments of "
+            "at most 100 m, grades within 25 %; the road filter without a dead band, the default in bold; last "
+            "column, the grades of the Gorges de la Nesque on the recorded Ventoux ride:\n\n" + "\n".join(lines)
             + "\n\nLength kept by resampling, against the file's own geodesic length (segments):\n\n"
             + "\n".join(length) + "\n\nWritten by `docs/make_course_tables.py`.\n")
 
