@@ -291,9 +291,12 @@ def test_read_ride_not_a_gps_file(tmp_path):
 @pytest.mark.parametrize("mass, fields, message", [
     (-80.0, {}, r"mass_kg must be in \(0, 1000\] kg, got -80"),
     (float("nan"), {}, "mass_kg must be a finite number"),
+    (1e308, {}, r"mass_kg must be in \(0, 1000\] kg"),  # issue 16: was accepted
     (MASS, {"efficiency": 1.2}, r"calibration option efficiency must be in \[0.5, 1\], got 1.2"),
     (MASS, {"speed_source": "gps"}, "speed_source must be one of auto, device, distance, got 'gps'"),
     (MASS, {"window_m": 0.0}, r"window_m must be in \[50, 100000\] m"),
+    (MASS, {"window_m": 1e-6}, r"window_m must be in \[50, 100000\] m"),  # issue 16: ran past 120 s at 3.4 GB
+    (MASS, {"max_power_w": 1e9}, r"max_power_w must be in \[1, 5000\] W"),
     (MASS, {"trim": 0.5}, r"trim must be in \(1, 1e\+06\]"),
     (MASS, {"cda_min_m2": 0.5, "cda_max_m2": 0.1}, "cda_min_m2 = 0.5 must be below cda_max_m2 = 0.1"),
     (MASS, {"temperature_c": -300.0}, "temperature_c must be in"),

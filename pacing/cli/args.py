@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from ..cleaning import CourseOptions
@@ -66,7 +67,7 @@ def _number(kind, flag):
         try:
             return kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} takes {'an integer' if kind is int else 'a number'}, "
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, "
                                              f"got {text!r}") from None
     parse.__name__ = kind.__name__
     return parse
@@ -162,9 +163,16 @@ def add_rider_arg(p: argparse.ArgumentParser) -> None:
 def add_output_args(p: argparse.ArgumentParser, *, out_help: str = "folder for segments.csv, summary.json "
                     "(and figures)") -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--out", type=Path, help=out_help)
+    p.add_argument("--out", type=folder, help=out_help)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def folder(text: str) -> Path:
+    """The type of every ``--out``: a folder name, never empty (``--out ''`` would mean the working folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"expected a folder name, got {text!r}")
+    return Path(text)
 
 
 def print_json(obj) -> None:
@@ -174,6 +182,9 @@ def print_json(obj) -> None:
 
 
 def print_summary(summary: dict, as_json: bool) -> None:
+    """The summary as a table (or one JSON object); the cleaning's warnings on stderr."""
+    for warning in (summary.get("course_cleaning") or {}).get("warnings", ()):
+        print(f"pacing: warning: {' '.join(str(warning).split())}", file=sys.stderr)
     if as_json:
         print_json(summary)
         return
@@ -193,8 +204,7 @@ def print_summary(summary: dict, as_json: bool) -> None:
                      f"{'yes' if summary['certified_global'] else 'no'}")
     c = summary.get("course_cleaning")
     if c:  # a GPS (or cleaned CSV) course: what pacing.cleaning did, in one line
-        lo, hi = c["grade_range_after"]
-        lines.insert(1, f"cleaning    ascent {c['ascent_before_m']:.0f} m raw -> {c['ascent_after_m']:.0f} m "
-                        f"(5 m hysteresis {c['ascent_hysteresis_5m_m']:.0f} m), grades {100 * lo:+.0f}..{100 * hi:+.0f} %, "
-                        f"{c.get('duplicates_dropped', 0)} duplicates dropped, {c['grades_clipped']} grades clipped")
+        from ..cleaning import report_line
+
+        lines.insert(1, f"cleaning    {report_line(c)}")
     print("\n".join(lines))

@@ -29,7 +29,7 @@ def register(sub) -> None:
 
 
 def cmd_calibrate(args) -> int:
-    from ..calibrate import fit_cda_crr
+    from ..calibrate import CalibrationOptions, fit_cda_crr
     from ..ride import read_ride
 
     options = CalibrationOptions(**read_options(args, CalibrationOptions, group_name="calibrate"))

@@ -167,6 +167,7 @@ class StagedNLP:
         opts = {
             "print_time": False,
             "calc_lam_p": False,  # the parametric multipliers are not used (the sensitivities are `dlag_dtheta`)
+            "show_eval_warnings": False,  # a NaN evaluation is IPOPT's return status, reported once, not a stderr line
             "grad_f": ca.Function("grad_f", [x, p], [ca.sum2(F2), grad], ["x", "p"], ["f", "grad_f_x"]),
             "jac_g": ca.Function("jac_g", [x, p], [ca.vec(G2), ca.sparsity_cast(jac_nz, jpat)], ["x", "p"],
                                  ["g", "jac_g_x"]),

@@ -173,6 +173,10 @@ function render(data) {
   $("result-title").textContent = `${c.name}: ${(c.length_m / 1000).toFixed(2)} km, ` +
     `${c.ascent_m.toFixed(0)} m of climbing, ${c.segments} segments; rider ${s.rider}; model ${s.model}; ` +
     `${METHOD_NAMES[s.method]}`;
+  // what the cleaning of a GPS file did, and its warnings (parts of the file far apart, ...)
+  const notes = [c.cleaning_line, ...(c.warnings || [])].filter(Boolean);
+  $("course-notes").textContent = notes.join(" ");
+  $("course-notes").hidden = notes.length === 0;
   $("summary-time-hms").textContent = s.time_hms;
   $("summary-time-s").textContent = s.total_time_s.toFixed(1);
   $("summary-gain-s").textContent = `${data.gain_s.toFixed(1)} s`;
@@ -180,10 +184,15 @@ function render(data) {
     `${data.baseline.power_w.toFixed(0)} W (${data.baseline.time_hms})`;
   $("summary-avg-power").textContent = `${s.avg_power_w.toFixed(1)} W`;
   $("summary-final-exertion").textContent = s.final_exertion.toFixed(3);
-  $("download-plan").href = data.downloads["plan.csv"];
-  $("download-segments").href = data.downloads["segments.csv"];
-  $("download-summary").href = data.downloads["summary.json"];
-  for (const [file, id] of Object.entries(EXPORT_LINKS)) $(id).href = data.downloads[file];
+  // the server keeps the files of recent solves within a byte budget; a solve too large for it has none
+  const links = [["download-plan", "plan.csv"], ["download-segments", "segments.csv"],
+                 ["download-summary", "summary.json"],
+                 ...Object.entries(EXPORT_LINKS).map(([file, id]) => [id, file])];
+  for (const [id, name] of links) {
+    const url = data.downloads[name];
+    if (url) $(id).href = url; else $(id).removeAttribute("href");
+  }
+  $("downloads-missing").hidden = Object.keys(data.downloads).length > 0;
   $("plan-title").textContent = PLAN_TITLES[data.plan_by] || "Power plan";
   $("export-ftp").textContent = `(ZWO and MRC in percent of FTP ${data.export.ftp_w.toFixed(0)} W)`;
   $("export-notes").textContent = data.export.notes.join(" ");
@@ -202,7 +211,8 @@ function render(data) {
 function renderGainKept(data) {
   const rows = data.gain_kept || [], shown = rows.length > 0;
   for (const id of ["gain-kept-title", "gain-kept-hint"]) $(id).hidden = !shown;
-  if (shown) $("download-targets").href = data.downloads["targets.csv"];
+  if (shown && data.downloads["targets.csv"]) $("download-targets").href = data.downloads["targets.csv"];
+  else $("download-targets").removeAttribute("href");
   if (!shown || typeof Plotly === "undefined") { $("gain-kept").innerHTML = ""; return; }
   const t = data.targets;
   Plotly.react("gain-kept", [
