@@ -87,6 +87,9 @@ STEP_M = 10.0
 #: Length of one linear program [m] and its look-ahead into the next block [m].
 BLOCK_M = 20_000.0
 OVERLAP_M = 2_000.0
+#: A stretch this long without an elevation is a gap [m]: each side is profiled apart, and the gap is the straight
+#: line between them (a block's program, which only sees its look-ahead, would carry the last grade on into it).
+GAP_M = OVERLAP_M / 2
 #: Grades beyond this need evidence [-]: the upper end of the design standards for public roads.
 STEEP_GRADE = 0.15
 #: What a grade beyond `STEEP_GRADE` costs [m of misfit per m of road and unit of grade].
@@ -161,13 +164,19 @@ def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m:
     """
     s = np.asarray(s_m, dtype=float)
     z = np.asarray(z_m, dtype=float)
-    w = sample_weights(s) if weights is None else np.asarray(weights, dtype=float)
     known = np.isfinite(z)
     if not known.any():
         raise InputError(f"{name}: no point has an elevation; a course needs elevations")
     length = float(s[-1])
     m = max(2, int(math.ceil(length / STEP_M)))
     grid = np.linspace(0.0, length, m + 1)
+    options = dict(smooth_m=smooth_m, max_grade=max_grade, curve_m=curve_m, steep_grade=steep_grade,
+                   steep_cost_m=steep_cost_m, adaptive=adaptive, name=name)
+    gaps = np.flatnonzero(np.diff(s[known]) > GAP_M)
+    if gaps.size:
+        return grid, *_across_gaps(grid, s[known], z[known], None if weights is None
+                                   else np.asarray(weights, dtype=float)[known], gaps, options)
+    w = sample_weights(s) if weights is None else np.asarray(weights, dtype=float)
     info = {"noise_m": np.full(m + 1, np.nan), "down_weighted": 0.0}
     if adaptive:
         _, first = _profile(grid, s[known], z[known], w[known], steep=None, **DETECTOR)
@@ -180,6 +189,22 @@ def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m:
     _, h = _profile(grid, s[known], z[known], w[known], smooth_m=smooth_m, max_grade=max_grade, curve_m=curve_m,
                     steep=steep)
     return grid, h, info
+
+
+def _across_gaps(grid, s, z, w, gaps, options):
+    """The profile of each stretch between gaps (`road_profile` on it), joined by straight lines across the gaps."""
+    at, height, noise, down, n = [], [], [], 0.0, len(s)
+    for a, b in zip(np.r_[0, gaps + 1], np.r_[gaps + 1, n]):
+        if b - a == 1:  # a lone sample between two gaps
+            at.append(s[a:b]), height.append(z[a:b]), noise.append(np.full(1, np.nan))
+            continue
+        g, h, info = road_profile(s[a:b] - s[a], z[a:b], weights=None if w is None else w[a:b], **options)
+        at.append(g + s[a]), height.append(h), noise.append(info["noise_m"])
+        down += info["down_weighted"] * (b - a) / n
+    at = np.concatenate(at)
+    h = np.interp(grid, at, np.concatenate(height))
+    sigma = np.interp(grid, at, np.concatenate(noise))
+    return h, {"noise_m": sigma, "down_weighted": down}
 
 
 def noise_scale(grid, h, s, z) -> np.ndarray:

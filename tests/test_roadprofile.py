@@ -192,3 +192,20 @@ def test_no_elevation_is_an_error():
 
 def test_sample_weights_are_distances():
     np.testing.assert_allclose(sample_weights([0.0, 10.0, 30.0, 60.0]), [5.0, 15.0, 25.0, 15.0])
+
+
+@pytest.mark.parametrize("gap_km", [30, 1100])
+def test_a_long_gap_is_bridged_not_extrapolated(gap_km):
+    """A recording gap longer than a block (a jump the cleaning bridges) is the straight line across it.
+
+    Before, a block without samples carried on at the grade where the
+    profile was: a 1,100 km jump on a 1 % climb rose 10 km (the fuzz test
+    found it as 'z_m = 10001.7 m is outside ...').
+    """
+    near = np.arange(0.0, 2000.0, 10.0)
+    s = np.concatenate([near, gap_km * 1000.0 + near])
+    z = np.concatenate([500.0 + 0.01 * near, 520.0 + 0.01 * near])  # climbing at 1 % on both sides
+    grid, h, _ = road_profile(s, z, smooth_m=150.0, max_grade=0.25, curve_m=None)
+    inside = (grid > 2000.0) & (grid < gap_km * 1000.0)
+    assert h[inside].min() >= 500.0 - 1.0 and h[inside].max() <= 540.0 + 1.0
+    np.testing.assert_allclose(np.interp(s, grid, h), z, atol=1.0)
