@@ -22,10 +22,10 @@ demo: venv
 	MPLBACKEND=Agg $(PY) -m pacing demo --out $(OUT)
 
 test: venv
-	MPLBACKEND=Agg $(PY) -m pytest -q --nbmake tests notebooks
+	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --nbmake tests notebooks
 
 test-fast: venv
-	MPLBACKEND=Agg $(PY) -m pytest -q -m "not slow" tests
+	MPLBACKEND=Agg $(PY) -m pytest -q -n auto -m "not slow" tests
 
 bench: venv
 	$(PY) benchmarks/run_all.py
