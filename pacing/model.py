@@ -202,15 +202,18 @@ def get_model(name: str) -> Model:
 def make_model(preset: str | Model | None = "report", **changes) -> Model:
     """A model from a preset (or a `Model`) with some fields changed.
 
-    The name becomes ``custom`` when the report's model is changed, so a
-    summary never calls a changed model "report".  Unknown fields are an
-    `InputError` naming them.
+    The name becomes ``custom`` when a field of the report's model takes
+    another value, so a summary never calls a changed model "report" (and
+    a form that sends every field at its preset value keeps the preset's
+    name).  Unknown fields are an `InputError` naming them.
     """
     base = preset if isinstance(preset, Model) else get_model("report" if preset is None else preset)
     if not changes:
         return base
-    changes.setdefault("name", base.name if base.name != "report" else "custom")
-    return base.replace(**changes)
+    new = base.replace(**changes)
+    if "name" in changes or new == base:
+        return new
+    return new.replace(name=base.name if base.name != "report" else "custom")
 
 
 def segment_inputs(course, rider, model: Model) -> dict:

@@ -172,3 +172,13 @@ def test_realistic_preset_solves_every_bundled_course(track, capsys):
 
     summary = json.loads(capsys.readouterr().out)
     assert summary["success"] and summary["max_exertion"] <= 1 + 1e-6 and summary["model"] == "realistic"
+
+
+def test_a_preset_with_its_own_values_keeps_its_name():
+    """The web form sends every model field: at the preset's values the summary still says "report"."""
+    from pacing.model import make_model
+
+    assert make_model("report", fatigue="cp3", inertia=False, wind_speed_ms=0.0).name == "report"
+    assert make_model("report", inertia=True).name == "custom"
+    assert make_model("realistic", fatigue="cp3").name == "realistic"
+    assert make_model("report", inertia=True, name="mine").name == "mine"

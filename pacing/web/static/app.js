@@ -220,7 +220,7 @@ function renderGainKept(data) {
       name: "targets fitted to the optimum", hovertemplate: "%{x} targets: %{y:.1f} %<extra></extra>" },
     { type: "scatter", mode: "markers", x: [t.sections], y: [t.kept_pct], name: `this plan (${t.by})`,
       marker: { symbol: "square", size: 11, color: "#c0392b" } },
-  ], { height: 320, margin: { t: 10, r: 10 }, xaxis: { type: "log", title: { text: "number of targets held" } },
+  ], { height: 320, margin: { t: 10, r: 10 }, xaxis: { type: "log", tickvals: [5, 10, 20, 50, 100, 200], title: { text: "number of targets held" } },
        yaxis: { title: { text: "gain kept [% of the optimum's]" }, range: [0, 105] },
        legend: { x: 1, xanchor: "right", y: 0.02 } }, { responsive: true, displaylogo: false });
 }
