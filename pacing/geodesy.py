@@ -3,8 +3,10 @@
 A GPS track is a list of (latitude, longitude) points.  The model needs a
 plane polyline of points (x, y) [m] east and north whose segment lengths
 are the ground distances and whose directions are the headings.  Both come
-from geodesics on the WGS84 ellipsoid, solved with geographiclib (Karney's
-algorithms, accurate to about 15 nm at any distance):
+from geodesics on the WGS84 ellipsoid, solved with pyproj's `Geod`
+(Karney's algorithms [1]_ in PROJ's C library, accurate to about 15 nm at
+any distance, on whole arrays at once: a 25,000-point ride takes
+milliseconds, where a Python loop over geographiclib took seconds):
 
 * `geodesic_steps`: length and heading of each step between consecutive
   points, the distances of the course;
@@ -30,10 +32,9 @@ References
 from __future__ import annotations
 
 import numpy as np
-from geographiclib.geodesic import Geodesic
+from pyproj import Geod
 
-_WGS84 = Geodesic.WGS84
-_MASK = Geodesic.DISTANCE | Geodesic.AZIMUTH
+_WGS84 = Geod(ellps="WGS84")
 
 
 def geodesic_steps(lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
@@ -55,14 +56,12 @@ def geodesic_steps(lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
     """
     lat = np.asarray(lat_deg, dtype=float)
     lon = np.asarray(lon_deg, dtype=float)
-    n = max(len(lat) - 1, 0)
-    length = np.empty(n)
-    heading = np.empty(n)
-    for i in range(n):
-        g = _WGS84.Inverse(lat[i], lon[i], lat[i + 1], lon[i + 1], _MASK)
-        length[i] = g["s12"]
-        a1, a2 = np.radians(g["azi1"]), np.radians(g["azi2"])
-        heading[i] = np.arctan2(np.sin(a1) + np.sin(a2), np.cos(a1) + np.cos(a2))
+    if len(lat) < 2:
+        return np.empty(0), np.empty(0)
+    azi1, back, length = _WGS84.inv(lon[:-1], lat[:-1], lon[1:], lat[1:])
+    a1, a2 = np.radians(azi1), np.radians(np.asarray(back) + 180.0)  # the forward azimuth at the far end
+    heading = np.arctan2(np.sin(a1) + np.sin(a2), np.cos(a1) + np.cos(a2))
+    length = np.asarray(length, dtype=float)
     heading[length == 0] = 0.0
     return length, np.mod(heading, 2 * np.pi)
 
@@ -87,12 +86,12 @@ def local_east_north(lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
     """
     lat = np.asarray(lat_deg, dtype=float)
     lon = np.asarray(lon_deg, dtype=float)
-    x = np.zeros(len(lat))
-    y = np.zeros(len(lat))
-    for i in range(1, len(lat)):
-        g = _WGS84.Inverse(lat[0], lon[0], lat[i], lon[i], _MASK)
-        a = np.radians(g["azi1"])
-        x[i], y[i] = g["s12"] * np.sin(a), g["s12"] * np.cos(a)
+    if len(lat) == 0:
+        return np.zeros(0), np.zeros(0)
+    azi, _, r = _WGS84.inv(np.full(len(lat), lon[0]), np.full(len(lat), lat[0]), lon, lat)
+    a = np.radians(azi)
+    x, y = r * np.sin(a), r * np.cos(a)
+    x[0] = y[0] = 0.0
     return x, y
 
 
@@ -117,11 +116,8 @@ def east_north_to_lat_lon(x_m, y_m, origin_lat_deg: float, origin_lon_deg: float
     """
     x = np.asarray(x_m, dtype=float).ravel()
     y = np.asarray(y_m, dtype=float).ravel()
-    lat = np.empty(len(x))
-    lon = np.empty(len(x))
-    mask = Geodesic.LATITUDE | Geodesic.LONGITUDE | Geodesic.LONG_UNROLL
-    for i, (e, n) in enumerate(zip(x, y)):
-        g = _WGS84.Direct(origin_lat_deg, origin_lon_deg, float(np.degrees(np.arctan2(e, n))), float(np.hypot(e, n)),
-                          mask)
-        lat[i], lon[i] = g["lat2"], g["lon2"]
-    return lat, (lon + 180.0) % 360.0 - 180.0
+    if len(x) == 0:
+        return np.zeros(0), np.zeros(0)
+    lon, lat, _ = _WGS84.fwd(np.full(len(x), float(origin_lon_deg)), np.full(len(x), float(origin_lat_deg)),
+                             np.degrees(np.arctan2(x, y)), np.hypot(x, y))
+    return np.asarray(lat, dtype=float), (np.asarray(lon, dtype=float) + 180.0) % 360.0 - 180.0

@@ -48,7 +48,7 @@ def test_steps_are_the_geodesics():
     length, heading = geodesic_steps(lat, lon)
     for i in (0, 77, 198):
         g = Geodesic.WGS84.Inverse(lat[i], lon[i], lat[i + 1], lon[i + 1])
-        assert length[i] == pytest.approx(g["s12"], rel=1e-12)
+        assert length[i] == pytest.approx(g["s12"], abs=1e-8)  # two implementations of Karney: 15 nm
         assert math.degrees(heading[i]) % 360 == pytest.approx(g["azi1"] % 360, abs=0.01)
 
 
