@@ -9,15 +9,17 @@ counted in the cleaning report (``course.meta["cleaning"]``):
    (azimuthal equidistant projection on WGS84, `pacing.geodesy`); the start
    is kept in ``course.meta["origin"]`` (``lat_deg``, ``lon_deg``), so the
    points can be put back on the map (`pacing.export` writes FIT courses);
-3. missing elevations are interpolated linearly in distance (held constant
-   before the first and after the last known one); a track without any
-   elevation is an error;
-4. the elevation is smoothed on samples every `FINE_STEP_M` metres of
-   distance: a quadratic Savitzky-Golay filter of window `smooth_m`
-   averages out the metre-scale GPS and barometric noise that makes
-   grades of +-40 % while keeping the length and height of real climbs,
-   then a symmetric dead band of `deadband_m` metres drops the bumps that
-   reverse within that height (see `deadband`);
+3. with ``elevation="road"`` (the default) a recording's altimeter steps
+   are removed (`pacing.roadprofile.altimeter_steps`) and missing
+   elevations are left to the road filter; with ``"savgol"`` they are
+   interpolated linearly in distance; a track without any elevation is an
+   error;
+4. the elevation becomes a road profile: the road filter of
+   `pacing.roadprofile` (a robust trend filter with road-design bounds),
+   or pacing 0.2's quadratic Savitzky-Golay filter of window `smooth_m` on
+   samples every `FINE_STEP_M` metres; then a symmetric dead band of
+   `deadband_m` metres, if asked, drops the bumps that reverse within that
+   height (see `deadband`);
 5. the polyline is resampled: Ramer-Douglas-Peucker keeps every vertex the
    road would move more than `TOLERANCE_M` without, and stretches longer
    than `segment_length_m` are cut into equal parts; so no segment is
@@ -436,6 +438,8 @@ def report_line(c: dict) -> str:
                  f"{c['noise_down_weighted_pct']:.0f} % weighed as noisy (up to {c['noise_max_m']:.0f} m)")
     else:
         line += f", {c['grades_clipped']} grades clipped"
+    if c.get("altimeter_steps"):
+        line += f", {c['altimeter_steps']} altimeter steps removed ({c['altimeter_steps_m']:.0f} m)"
     if c.get("duplicates_dropped"):
         line += f", {c['duplicates_dropped']} duplicates dropped"
     return line
@@ -484,10 +488,16 @@ def course_from_track(track: GpsTrack, *, path="track", options=None, **values) 
     lat, lon = track.lat_deg[keep], track.lon_deg[keep]
     steps, _ = geodesic_steps(lat, lon)
     z, filled = fill_elevation(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep], name=str(path))
+    altimeter = {}
     if opts.elevation == "road":  # the road filter bridges a gap by the road's own shape, not by a straight line
-        z = np.asarray(track.ele_m[keep], dtype=float)
+        from .roadprofile import altimeter_steps
+
+        z, removed = altimeter_steps(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep],
+                                     track.time_s[keep])
+        altimeter = {"altimeter_steps": int(len(removed)), "altimeter_steps_m": round(float(np.abs(removed).sum()), 1)}
     x, y = local_east_north(lat, lon)
     xo, yo, zo, report = clean_points(x, y, z, name=str(path), **opts.for_gps())
+    report.update(altimeter)
     gaps = part_gaps(track, keep, steps)
     warnings = [f"{path}: track parts {k} and {k + 1} are {gap / 1000:.1f} km apart; the course joins them with a "
                 f"straight line (check that they belong to one ride)" for k, gap in gaps if gap > PART_GAP_WARN_M]

@@ -56,6 +56,19 @@ least absolute deviations):
    where it wanders by 10 m, its samples count a hundred times less and
    the road's shape decides.
 
+Before the program, a recording's altimeter steps go (`altimeter_steps`):
+a barometric altimeter that re-calibrates jumps by metres between two
+samples a second apart, a change of elevation no road has over the few
+metres ridden in that second.  A step is a change between consecutive
+samples at most `STEP_DT_S` apart that departs from the local grade (the
+running median of the record's grades over `STEP_TREND_M`) by more than
+``STEP_GRADE * ds + STEP_TOLERANCE_M``, and that is alone: no other such
+change within `STEP_ALONE_M`.  The samples after it are moved back by its
+departure, so the record keeps the road's grade across it.  The L1 misfit
+alone would follow a step that persists: it is a level change, and the
+profile has to climb it somewhere.  A stretch of many such changes is not
+a step but noise (multipath in a gorge), and is left to the reweighting.
+
 Long courses are solved in blocks of `BLOCK_M` with `OVERLAP_M` of look
 ahead, each block starting from the height and grade where the one before
 ended, so the work and the memory grow linearly with the length and the
@@ -97,6 +110,18 @@ STEEP_COST_M = 50.0
 #: The profile against which the noise is measured (pass 1): gentle vertical curves (K = 20 m per %, a main
 #: road's), no undulation under 200 m.  A record that wiggles faster than that is not a road.
 DETECTOR = {"smooth_m": 200.0, "max_grade": 0.25, "curve_m": 20.0}
+#: That profile's grid [m], and the cells whose samples it fits by their median: a road that gentle needs no finer
+#: grid, and the program is a tenth of the final one's size.
+DETECTOR_STEP_M = 25.0
+#: An altimeter step (`altimeter_steps`): a change between samples at most this far apart in time [s] ...
+STEP_DT_S = 5.0
+#: ... departing from the local grade (a running median over this much road [m]) ...
+STEP_TREND_M = 200.0
+#: ... by more than this grade [-] times the distance plus this height [m] ...
+STEP_GRADE = 0.15
+STEP_TOLERANCE_M = 1.0
+#: ... with no other such change within this distance [m].
+STEP_ALONE_M = 500.0
 #: Running median of the distance to that profile over this much road [m] ...
 NOISE_WINDOW_M = 1000.0
 #: ... and the noise scale below which a sample keeps its full weight [m].
@@ -118,6 +143,44 @@ def sample_weights(s_m) -> np.ndarray:
     w[0], w[-1] = gaps[0] / 2, gaps[-1] / 2
     w[1:-1] = (gaps[:-1] + gaps[1:]) / 2
     return np.maximum(w, 0.1)
+
+
+def altimeter_steps(s_m, z_m, t_s) -> tuple[np.ndarray, np.ndarray]:
+    """The record without its altimeter steps (module doc), and the height of each step removed [m].
+
+    Parameters
+    ----------
+    s_m, z_m, t_s : array_like
+        Distance [m] (non-decreasing), elevation [m] (NaN where missing)
+        and time [s] (NaN where missing) of each sample.
+
+    Returns
+    -------
+    z_m : numpy.ndarray
+        The elevations, each sample after a step moved back by it.
+    steps_m : numpy.ndarray
+        The departure of each step from the local grade [m], in order.
+    """
+    from scipy.ndimage import median_filter
+
+    s, z, t = (np.asarray(a, dtype=float) for a in (s_m, z_m, t_s))
+    known = np.flatnonzero(np.isfinite(z))
+    if len(known) < 3:
+        return z.copy(), np.empty(0)
+    ds, dz, dt = np.diff(s[known]), np.diff(z[known]), np.diff(t[known])
+    grade = dz / np.maximum(ds, 1e-3)
+    size = max(3, int(round(STEP_TREND_M / max(float(np.median(ds)), 0.1)))) | 1
+    departure = dz - median_filter(grade, size=size, mode="nearest") * ds
+    sudden = np.abs(departure) > STEP_GRADE * ds + STEP_TOLERANCE_M
+    at = np.flatnonzero(sudden)
+    where = s[known][at]
+    neighbours = np.searchsorted(where, where + STEP_ALONE_M, "right") - np.searchsorted(where, where - STEP_ALONE_M)
+    step = at[(neighbours == 1) & (dt[at] <= STEP_DT_S)]  # NaN times are never <= : a route has no steps
+    shift = np.zeros(len(ds))
+    shift[step] = departure[step]
+    out = z.copy()
+    out[known[1:]] -= np.cumsum(shift)
+    return out, departure[step]
 
 
 def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m: float | None,
@@ -179,8 +242,7 @@ def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m:
     w = sample_weights(s) if weights is None else np.asarray(weights, dtype=float)
     info = {"noise_m": np.full(m + 1, np.nan), "down_weighted": 0.0}
     if adaptive:
-        _, first = _profile(grid, s[known], z[known], w[known], steep=None, **DETECTOR)
-        sigma = noise_scale(grid, first, s[known], z[known])
+        sigma = noise_scale(grid, detector_profile(grid, s[known], z[known], w[known]), s[known], z[known])
         factor = np.minimum(1.0, (NOISE_FLOOR_M / np.interp(s[known], grid, sigma)) ** 2)
         w = w.copy()
         w[known] *= factor
@@ -205,6 +267,21 @@ def _across_gaps(grid, s, z, w, gaps, options):
     h = np.interp(grid, at, np.concatenate(height))
     sigma = np.interp(grid, at, np.concatenate(noise))
     return h, {"noise_m": sigma, "down_weighted": down}
+
+
+def detector_profile(grid, s, z, w) -> np.ndarray:
+    """The gentle road of pass 1 (`DETECTOR`) on `grid`: fitted on a `DETECTOR_STEP_M` grid to each cell's median."""
+    cells = max(2, int(math.ceil((grid[-1] - grid[0]) / DETECTOR_STEP_M)))
+    coarse = np.linspace(grid[0], grid[-1], cells + 1)
+    cell = np.minimum(((s - grid[0]) / (coarse[1] - coarse[0])).astype(int), cells - 1)
+    order = np.lexsort((z, cell))  # by cell, and by elevation within a cell
+    first = np.flatnonzero(np.r_[True, np.diff(cell[order]) != 0])
+    count = np.diff(np.r_[first, len(order)])
+    mid = order[first + (count - 1) // 2]  # each cell's median sample (the lower one of an even count)
+    weight = np.add.reduceat(w[order], first)
+    s_mid = np.add.reduceat(s[order], first) / count
+    _, h = _profile(coarse, s_mid, z[mid], weight, steep=None, **DETECTOR)
+    return np.interp(grid, coarse, h)
 
 
 def noise_scale(grid, h, s, z) -> np.ndarray:

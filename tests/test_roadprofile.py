@@ -209,3 +209,34 @@ def test_a_long_gap_is_bridged_not_extrapolated(gap_km):
     inside = (grid > 2000.0) & (grid < gap_km * 1000.0)
     assert h[inside].min() >= 500.0 - 1.0 and h[inside].max() <= 540.0 + 1.0
     np.testing.assert_allclose(np.interp(s, grid, h), z, atol=1.0)
+
+
+def test_altimeter_steps_go_and_walls_stay():
+    # a 1 Hz record at 8 m/s of a rolling road with a wall of 22 % ridden at 3 m/s, and two altimeter
+    # re-calibrations of +6 m and -4 m between consecutive samples on the flat
+    s = np.concatenate([np.arange(0.0, 3000.0, 8.0), 3000.0 + np.arange(0.0, 300.0, 3.0),
+                        3300.0 + np.arange(0.0, 4000.0, 8.0)])
+    t = np.arange(len(s), dtype=float)
+    truth = road(s, [0.01, 0.22, -0.02], [3000.0, 3300.0])
+    z = truth + 6.0 * (s > 1500.0) - 4.0 * (s > 5000.0)
+    z_out, steps = roadprofile.altimeter_steps(s, z, t)
+    np.testing.assert_allclose(np.sort(steps), [-4.0, 6.0], atol=0.3)  # less the road's own 8 cm of grade
+    assert np.max(np.abs(np.diff(z_out - truth))) < 0.3  # the record has the road's grades again, the wall's too
+    # a route (no time stamps) keeps its elevations: the check needs the one-second interval of a recording
+    z_route, none = roadprofile.altimeter_steps(s, z, np.full(len(s), np.nan))
+    assert len(none) == 0 and np.array_equal(z_route, z)
+    # a stretch of multipath (a jump every few samples) is noise, left to the reweighting, not a string of steps
+    rng = np.random.default_rng(3)
+    noisy = truth + np.where((s > 5500) & (s < 6500), rng.normal(0.0, 10.0, len(s)), 0.0)
+    _, many = roadprofile.altimeter_steps(s, noisy, t)
+    assert len(many) == 0
+
+
+def test_a_step_does_not_become_a_ramp():
+    # without the step removal the L1 fit follows a persistent step with a ramp of up to 25 % (the bound)
+    s = np.arange(0.0, 4000.0, 8.0)
+    z = road(s, [0.03], []) + 8.0 * (s > 2000.0)
+    grid, h, _ = profile(s, roadprofile.altimeter_steps(s, z, np.arange(len(s), dtype=float))[0])
+    assert np.max(np.abs(np.diff(h) / np.diff(grid) - 0.03)) < 0.005
+    grid, h, _ = profile(s, z)
+    assert np.max(np.diff(h) / np.diff(grid)) > 0.06  # the ramp the step made before
