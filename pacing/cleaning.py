@@ -306,7 +306,8 @@ def _check_option(name: str, label: str, value) -> None:
 
 def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: float | None,
                  deadband_m: float | None = None, max_grade: float | None = None, elevation: str = "road",
-                 curve_m: float | None = None, tolerance_m: float = TOLERANCE_M, name: str = "course"):
+                 curve_m: float | None = None, tolerance_m: float = TOLERANCE_M, name: str = "course",
+                 z_before_m=None):
     """Smooth, resample and clip a plane polyline (steps 4-6 of the module doc).
 
     Parameters
@@ -325,6 +326,9 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
         Ramer-Douglas-Peucker tolerance of the resampling [m].
     name : str
         Named in error messages.
+    z_before_m : array_like, optional
+        The elevation as read, when `z_m` was already corrected (altimeter
+        steps taken out): the report's "before" figures are of this one.
 
     Returns
     -------
@@ -386,6 +390,10 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
         if clipped:
             zo = zo[0] + np.concatenate([[0.0], np.cumsum(limited)])
 
+    if z_before_m is not None:
+        zb = np.asarray(z_before_m, dtype=float)
+        z_filled = zb if np.isfinite(zb).all() else np.interp(s, s[np.isfinite(zb)], zb[np.isfinite(zb)])
+        z_plain = np.interp(s_out, s, z_filled)
     before = _grade_range(xo, yo, z_plain)
     after = _grade_range(xo, yo, zo)
     seg = np.diff(s_out)
@@ -488,7 +496,7 @@ def course_from_track(track: GpsTrack, *, path="track", options=None, **values) 
     lat, lon = track.lat_deg[keep], track.lon_deg[keep]
     steps, _ = geodesic_steps(lat, lon)
     z, filled = fill_elevation(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep], name=str(path))
-    altimeter = {}
+    altimeter, z_read = {}, z
     if opts.elevation == "road":  # the road filter bridges a gap by the road's own shape, not by a straight line
         from .roadprofile import altimeter_steps
 
@@ -496,7 +504,7 @@ def course_from_track(track: GpsTrack, *, path="track", options=None, **values) 
                                      track.time_s[keep])
         altimeter = {"altimeter_steps": int(len(removed)), "altimeter_steps_m": round(float(np.abs(removed).sum()), 1)}
     x, y = local_east_north(lat, lon)
-    xo, yo, zo, report = clean_points(x, y, z, name=str(path), **opts.for_gps())
+    xo, yo, zo, report = clean_points(x, y, z, name=str(path), z_before_m=z_read, **opts.for_gps())
     report.update(altimeter)
     gaps = part_gaps(track, keep, steps)
     warnings = [f"{path}: track parts {k} and {k + 1} are {gap / 1000:.1f} km apart; the course joins them with a "
