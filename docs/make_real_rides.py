@@ -7,7 +7,7 @@ bundled Slovenia ride) it runs the commands the section names:
   fit, its warnings, the in-sample replay and the held-out check (each half
   fitted alone, the other replayed), for the calibrated and the textbook
   rider;
-* ``pacing replay RIDE --rider DIR/rider.toml --wind W@FROM --out DIR``:
+* ``pacing replay RIDE --rider DIR/rider.toml --wind W@FROM --grip MU --out DIR``:
   the calibrated replay per km (``docs/img/replay-NAME.png``) and its
   segments, from which the errors by kind of segment are summed;
 * ``pacing solve``, ``pacing review`` and ``pacing profile`` on the bundled
@@ -80,6 +80,8 @@ def ride_numbers(name, path, scratch: Path) -> dict:
     fit = json.loads(run(["calibrate", path, *MASS, "--name", f"calibrated-{name}", "--out", str(cal_dir),
                           "--json"]))
     wind = ["--wind", f"{fit['wind_speed_ms']:.2f}@{fit['wind_from_deg']:.0f}"] if fit["wind_speed_ms"] else []
+    if fit["grip"] is not None:
+        wind += ["--grip", f"{fit['grip']:g}"]
     rep_dir = scratch / f"replay-{name}"
     run(["replay", path, "--rider", str(cal_dir / "rider.toml"), *wind, "--out", str(rep_dir)])
     shutil.copy(rep_dir / "replay.png", IMG / f"replay-{name}.png")
@@ -109,6 +111,22 @@ def pct(x) -> str:
     return "-" if x is None or x != x else f"{x:+.1f} %"
 
 
+def target(rides) -> str:
+    """Which rides meet the 5 % held-out target (fit on the first half), in words."""
+    met = [f"{name} {pct(n['fit']['holdout'][0]['error_pct'])}" for name, n in rides
+           if abs(n['fit']['holdout'][0]['error_pct']) <= 5.0]
+    missed = [f"{name} {pct(n['fit']['holdout'][0]['error_pct'])}" for name, n in rides
+              if not abs(n['fit']['holdout'][0]['error_pct']) <= 5.0]
+    text = ("met on " + ", ".join(met) if met else "met on none") + ("" if not missed else
+                                                                    "; missed on " + ", ".join(missed))
+    back = [(name, n['fit']['holdout'][1]) for name, n in rides if not abs(n['fit']['holdout'][1]['error_pct']) <= 5.0]
+    for name, h in back:
+        why = (" (that half has fewer than five turns the rider slowed for, so it corners at the preset's 0.6)"
+               if h['grip'] is None else "")
+        text += f".  The other way round, fitted on the second half, {name} is {pct(h['error_pct'])}{why}"
+    return text
+
+
 def section(numbers: dict, extras: dict) -> str:
     rows_fit, rows_err, rows_cls, figures = [], [], [], []
     for (name, path, what), n in zip(RIDES, numbers.values()):
@@ -116,10 +134,12 @@ def section(numbers: dict, extras: dict) -> str:
         est = f["estimates"]
         h1, h2 = f["holdout"]
         wind = f"{f['wind_speed_ms']:.1f} m/s from {f['wind_from_deg']:.0f} deg" if f["wind_speed_ms"] else "-"
+        grip = (f"{f['grip']:.2f} ({f['grip_corners']} turns)" if f["grip"] is not None
+                else f"0.6 (preset; {f['grip_corners']} turn{'' if f['grip_corners'] == 1 else 's'})")
         rows_fit.append(f"| {name} | {what} | {est['cda_m2']['value']:.3f} +- {est['cda_m2']['se']:.3f} | "
                         f"{est['crr']['value']:.4f} +- {est['crr']['se']:.4f} | {est['mass_kg']['value']:.1f} +- "
                         f"{est['mass_kg']['se']:.1f} (alone {est['mass_kg']['data_value']:.0f} +- "
-                        f"{est['mass_kg']['data_se']:.0f}) | {wind} | {len(f['warnings'])} |")
+                        f"{est['mass_kg']['data_se']:.0f}) | {wind} | {grip} | {len(f['warnings'])} |")
         rows_err.append(f"| {name} | {pct(t['error_pct'])} ({t['km_mae_pct']:.1f}) | {pct(r['error_pct'])} "
                         f"({r['km_mae_pct']:.1f}) | {pct(h1['textbook_error_pct'])} | **{pct(h1['error_pct'])}** | "
                         f"{pct(h2['textbook_error_pct'])} | {pct(h2['error_pct'])} |")
@@ -155,10 +175,13 @@ physics.  Every number below is printed by the commands under the figures;
 the section is written by `python docs/make_real_rides.py`.
 
 **The fits** (+- one standard error; "alone": what the ride says without
-the priors; the Crr prior is race tyres on road, 0.0039 +- 0.0014):
+the priors; the Crr prior is race tyres on road, 0.0039 +- 0.0014; the
+cornering grip is the median of v^2 / (g r) at the turns the rider slowed
+for, `pacing.cornering`, and the preset's 0.6 where there are fewer than
+five):
 
-| ride | what it is | CdA [m^2] | Crr | mass / power scale [kg] | wind | warnings |
-|---|---|---|---|---|---|---|
+| ride | what it is | CdA [m^2] | Crr | mass / power scale [kg] | wind | cornering grip | warnings |
+|---|---|---|---|---|---|---|---|
 {chr(10).join(rows_fit)}
 
 **The replays**: in sample (the whole ride, with the fit of the whole
@@ -171,10 +194,10 @@ sign on climbs and descents):
 {chr(10).join(rows_err)}
 
 The issue's target, held out within 5 % on Stuttgart, Bogus Basin and (with
-the wind fitted) Austin, is met on Bogus Basin ({pct(b['fit']['holdout'][0]['error_pct'])}) and
-Austin ({pct(a['fit']['holdout'][0]['error_pct'])}; without the wind the same check gives
-{pct(a['calm']['holdout'][0]['error_pct'])} and {pct(a['calm']['holdout'][1]['error_pct'])} the other way), and missed on Stuttgart by {abs(s['fit']['holdout'][0]['error_pct']) - 5:.1f} points
-({pct(s['fit']['holdout'][0]['error_pct'])}), for the reason the next table shows.
+the wind fitted) Austin: {target([('Stuttgart', s), ('Bogus Basin', b), ('Austin', a)])}.  Without the wind,
+Austin's check gives {pct(a['calm']['holdout'][0]['error_pct'])}, and {pct(a['calm']['holdout'][1]['error_pct'])} the other way.  Before the replays braked
+before stops and cornered at the rider's grip, Stuttgart was -5.3 % and
+Austin -0.4 %, with the in-sample replays -5.6 % and -6.3 %.
 
 **Where the rest of the error is**: the calibrated in-sample replay summed
 by the power the rider put out on each segment: the share of the moving
@@ -188,14 +211,20 @@ time, the error on those segments, and its contribution to the total error
 Which physics explains the rest:
 
 * **Braking.**  Where the rider pedals (100 W or more), the calibrated model
-  is within {max(abs(n['classes']['pedalling >= 100 W'][1]) for n in numbers.values()):.1f} % on every ride; the coasting segments are where it is fast,
-  because the model coasts freely where the rider brakes.  Stuttgart is a
-  ride into a city: where it coasts, the rider rolls at {s['classes']['coasting speeds'][0]:.0f} km/h on average and
-  the model at {s['classes']['coasting speeds'][1]:.0f} km/h, so its replay is {pct(s['replay']['error_pct'])} even in sample, and no
-  calibration of CdA and Crr can take that out without making them
-  unphysical.  The model brakes only for corners (`grip` 0.6, on the radii
-  of the positions); on Bogus Basin's descent, with positions 4 s apart,
-  it coasts slower than the rider did.
+  is within {max(abs(n['classes']['pedalling >= 100 W'][1]) for n in numbers.values()):.1f} % on every ride.  Where the rider coasts, the rider
+  often brakes, and the power does not show it.  The replay brakes where it
+  knows why: before each stop, to the speed recorded there (a rider rolling
+  up to traffic lights), and for turns, at the grip this rider used
+  ({s['fit']['grip']:.2f} g on Stuttgart, {a['fit']['grip']:.2f} g on Austin: junctions in traffic, far below the
+  tyres' 0.6).  The grip is read off the speeds at the turns, never fitted to
+  the time, and the held-out replays use the grip of the half they were
+  fitted on.  What is left is braking for traffic between stops and turns:
+  on Stuttgart the rider coasts at {s['classes']['coasting speeds'][0]:.0f} km/h on average and the model at
+  {s['classes']['coasting speeds'][1]:.0f} km/h.  The textbook rider keeps the preset's grip 0.6.  On Bogus
+  Basin's descent, with positions 4 s apart, too few turns show the rider
+  slowing, and the preset's grip stays.  On Slovenia one grip for the whole
+  ride is too little: its {sl['fit']['grip']:.2f} comes from junctions, and brakes the descent's bends
+  harder than the rider did (coasting at {sl['classes']['coasting speeds'][1]:.0f} km/h in the model, {sl['classes']['coasting speeds'][0]:.0f} km/h ridden).
 * **Wind.**  Austin in a {a['fit']['wind_speed_ms']:.1f} m/s wind from {a['fit']['wind_from_deg']:.0f} deg (south-east): without the
   wind each half's fit misses the other by tens of per cent, because what
   the wind did on the way out is put into CdA and Crr; with a constant wind

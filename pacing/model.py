@@ -42,6 +42,8 @@ FATIGUE_MODELS = ("cp3", "wbal")
 AIR_DENSITY_MODELS = ("constant", "altitude")
 #: Wind speeds beyond this are not riding weather [m/s] (a storm, Beaufort 10).
 MAX_WIND_MS = 30.0
+#: The lowest finish speed [m/s]: a rider still pedalling cannot arrive at zero speed.
+MIN_FINISH_SPEED_MS = 1.0
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,11 @@ class Model(Options):
         to the mass in the kinetic energy (m_eff = m + this).
     start_speed_ms : float
         Speed at the start [m/s] with inertia on (0: standing start).
+    finish_speed_ms : float or None
+        With inertia, the highest speed at the finish [m/s]: a course that
+        ends at a stop (a junction, traffic lights, a replayed piece of a
+        ride that ends where the rider stood) is ridden braking to it.
+        None: any speed.
     exact_ride : bool
         With inertia, `simulate` rides every segment by the exact solution
         of the ODE within it (`pacing.kinetics`); off, by the NLP's own
@@ -98,6 +105,10 @@ class Model(Options):
                                      high=10, label="Wheel inertia")
     start_speed_ms: float = option(0.0, "start speed with inertia (0: standing start)", unit="m/s", low=0,
                                    high=30, flag="--start-speed", label="Start speed")
+    finish_speed_ms: float | None = option(None, "with inertia: the highest speed at the finish (a stop: 1, the "
+                                           "lowest): the rider brakes to it", kind="float", unit="m/s",
+                                           low=MIN_FINISH_SPEED_MS, high=30,
+                                           flag="--finish-speed", label="Finish speed")
     exact_ride: bool = option(False, "with inertia: ride each segment by the exact solution of the ODE (default: "
                               "the NLP's step where it is accurate)", label="Exact ride")
     efficiency: float = option(1.0, "drivetrain efficiency (0.976 for a clean chain)", unit="-", low=0.5,
@@ -169,7 +180,8 @@ class Model(Options):
 
     @property
     def has_speed_limit(self) -> bool:
-        return self.grip is not None or self.max_speed_ms is not None
+        return (self.grip is not None or self.max_speed_ms is not None
+                or (self.inertia and self.finish_speed_ms is not None))
 
     def to_dict(self) -> dict:
         out = super().to_dict()
@@ -243,6 +255,8 @@ def segment_inputs(course, rider, model: Model) -> dict:
         vmax = np.sqrt(model.grip * rider.g_ms2 * turn_radius_m(course, model.curvature_window_m))
     if model.max_speed_ms is not None:
         vmax = np.minimum(vmax, model.max_speed_ms)
+    if model.inertia and model.finish_speed_ms is not None:
+        vmax[-1] = min(vmax[-1], model.finish_speed_ms)
     return {"distance_m": course.distance_m, "grade": course.grade, "rho_kg_m3": rho,
             "headwind_ms": head, "crosswind_ms": cross, "vmax_point_ms": vmax,
             "vmax_segment_ms": np.minimum(vmax[:-1], vmax[1:])}

@@ -50,7 +50,7 @@ STANDING_M = 25.0
 #: The speed that decides a stop is the path distance over at least this span around each step [s]:
 #: a device that repeats a position for a sample while moving slowly is not stopping.
 STOP_WINDOW_S = 5.0
-#: Half-span of the central difference that gives the speed at a piece's start [s].
+#: Half-span of the central difference that gives the recorded speed at a course point [s].
 SPEED_SPAN_S = 2.0
 
 
@@ -118,15 +118,42 @@ class Piece:
         Time the rider passed each course point [s since the ride's start].
     power_w : numpy.ndarray
         Time-weighted mean recorded power of each segment [W].
-    start_speed_ms : float
-        Recorded speed at the first point [m/s].
+    samples_m, samples_time_s : numpy.ndarray
+        The piece's recorded samples: distance along the path [m] (each
+        once) and the time the rider was there [s].
+    ends_at_stop : bool
+        Whether the rider stood after the piece (a stop cut, not a lost
+        signal or the end of the record): a replay brakes to the recorded
+        speed at its last point, as the rider did.
     """
 
     course: Course
     point_m: np.ndarray
     time_s: np.ndarray
     power_w: np.ndarray
-    start_speed_ms: float
+    samples_m: np.ndarray
+    samples_time_s: np.ndarray
+    ends_at_stop: bool = False
+
+    def recorded_speed_at(self, path_m) -> np.ndarray:
+        """Recorded speed where the rider passed `path_m` [m/s]: path distance over +-`SPEED_SPAN_S` of time."""
+        t, s = self.samples_time_s, self.samples_m
+        return _speed_at(t, s, np.interp(np.asarray(path_m, dtype=float), s, t))
+
+    @property
+    def point_speed_ms(self) -> np.ndarray:
+        """Recorded speed passing each course point [m/s] (n + 1)."""
+        return self.recorded_speed_at(self.point_m)
+
+    @property
+    def start_speed_ms(self) -> float:
+        """Recorded speed at the first point [m/s]."""
+        return float(self.recorded_speed_at(self.point_m[0]))
+
+    @property
+    def finish_speed_ms(self) -> float | None:
+        """The recorded speed at the last point where the piece ends at a stop, else None [m/s]."""
+        return float(self.recorded_speed_at(self.point_m[-1])) if self.ends_at_stop else None
 
     @property
     def recorded_time_s(self) -> np.ndarray:
@@ -196,15 +223,17 @@ def cut_ride(ride, options: PieceOptions | dict | None = None, course_options: C
     grid, z_smooth = _smoothed(track, moving, z, clean)
     lo, hi = (-np.inf, np.inf) if span_m is None else (float(span_m[0]), float(span_m[1]))
     pieces, notes = [], list(track["notes"])
-    for a, b in _runs(moving):
-        a, b = _clip(track["s"], a, b, lo, hi)
+    s = track["s"]
+    stops = {c.start_m for c in cuts if c.kind == "stop"}
+    for a, end in _runs(moving):
+        a, b = _clip(s, a, end, lo, hi)
         if b <= a:
             continue
-        s = track["s"]
         if s[b] - s[a] < max(opts.min_piece_m, 1.0):
             cuts.append(Cut("short", float(s[a]), float(s[b]), float(track["t"][b] - track["t"][a])))
             continue
-        pieces.append(_piece(track, a, b, grid, z_smooth, clean, name))
+        stop = b == end and float(s[b]) in stops
+        pieces.append(_piece(track, a, b, grid, z_smooth, clean, name, stop))
     if not pieces:
         raise InputError(f"{name}: no moving piece of at least {opts.min_piece_m:g} m to compare")
     cuts.sort(key=lambda c: c.start_m)
@@ -332,7 +361,7 @@ def _clip(s, a, b, lo, hi):
 
 
 # -- one piece ---------------------------------------------------------------------------
-def _piece(track, a, b, grid, z_smooth, clean, name) -> Piece:
+def _piece(track, a, b, grid, z_smooth, clean, name, ends_at_stop) -> Piece:
     from .cleaning import simplify, split_long
 
     t, s, x, y = (track[k][a:b + 1] for k in ("t", "s", "x", "y"))
@@ -351,7 +380,7 @@ def _piece(track, a, b, grid, z_smooth, clean, name) -> Piece:
     joules = np.diff(np.interp(times, tt, work))
     power = np.maximum(joules / np.diff(times), 0.0)
     return Piece(course=course, point_m=s_out, time_s=times, power_w=power,
-                 start_speed_ms=_speed_at(t, s, times[0]))
+                 samples_m=s, samples_time_s=t, ends_at_stop=ends_at_stop)
 
 
 def _clip_grades(x, y, z, max_grade):
@@ -362,9 +391,10 @@ def _clip_grades(x, y, z, max_grade):
     return z[0] + np.concatenate([[0.0], np.cumsum(rise)])
 
 
-def _speed_at(t, s, time_s) -> float:
-    """Recorded speed at `time_s`: path distance over +-2 s of time [m/s]."""
-    lo, hi = max(time_s - SPEED_SPAN_S, t[0]), min(time_s + SPEED_SPAN_S, t[-1])
-    if hi <= lo:
-        return 0.0
-    return float((np.interp(hi, t, s) - np.interp(lo, t, s)) / (hi - lo))
+def _speed_at(t, s, time_s: np.ndarray) -> np.ndarray:
+    """Recorded speed at each of `time_s`: path distance over +-`SPEED_SPAN_S` of time [m/s]."""
+    lo, hi = np.maximum(time_s - SPEED_SPAN_S, t[0]), np.minimum(time_s + SPEED_SPAN_S, t[-1])
+    span = hi - lo
+    with np.errstate(invalid="ignore", divide="ignore"):
+        speed = (np.interp(hi, t, s) - np.interp(lo, t, s)) / span
+    return np.where(span > 0, speed, 0.0)

@@ -4,7 +4,10 @@
 and gaps cut out, barometric steps at stops taken out), rides each piece's
 course with the power the rider recorded on each of its segments
 (`pacing.simulate.simulate`, under any `pacing.model.Model`), starting from
-the speed the rider had there, and compares the predicted with the
+the speed the rider had there and, where the rider stood after it,
+braking to the speed recorded at its end (the model's ``finish_speed_ms``:
+a rider coasting up to traffic lights brakes, which the power does not
+show), and compares the predicted with the
 recorded moving time, per segment, per kilometre and in total.
 
 Where the model cannot carry the rider over a segment (the steady model
@@ -36,6 +39,7 @@ import pandas as pd
 
 from .course import Course
 from .errors import InputError
+from .model import MIN_FINISH_SPEED_MS
 from .pieces import PieceOptions, RidePieces, cut_ride
 
 #: Columns of `Replay.segments`.
@@ -217,7 +221,7 @@ def _ride_from(piece, k, start_speed_ms, rider, model, wind):
     from .simulate import simulate
 
     sub = _sub_course(piece.course, k, piece.course.n_segments)
-    run_model = _model_for(model, sub, start_speed_ms, wind)
+    run_model = _model_for(model, sub, start_speed_ms, wind, piece.finish_speed_ms)
     try:
         return simulate(sub, rider, piece.power_w[k:], model=run_model).time_s, None
     except InputError:
@@ -254,10 +258,13 @@ def _sub_course(course: Course, a: int, b: int) -> Course:
                   grade_method=course.grade_method, meta=course.meta)
 
 
-def _model_for(model, course, start_speed_ms, wind):
+def _model_for(model, course, start_speed_ms, wind, finish_speed_ms=None):
+    """The model for a stretch of a piece: its recorded start speed, the finish speed of a piece that stops."""
     changes = {}
     if model.inertia:
         changes["start_speed_ms"] = float(min(max(start_speed_ms, 0.0), 30.0))
+        changes["finish_speed_ms"] = (None if finish_speed_ms is None else
+                                      float(min(max(finish_speed_ms, MIN_FINISH_SPEED_MS), 30.0)))
     if wind is not None:
         speed, direction = wind(course)
         changes.update(wind_speed_ms=tuple(np.asarray(speed, dtype=float)),

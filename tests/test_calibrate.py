@@ -436,15 +436,15 @@ def test_real_rides_warn_on_every_confounded_fit(real_fits, name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, limit", [("bogus-basin-climb-power-hr.tcx", 5.0),
-                                         ("austin-flat-45km-power.tcx", 5.0),
-                                         ("stuttgart-21km-power-hr.gpx", 6.5)])
-def test_real_rides_held_out(real_fits, name, limit):
-    # Fitted on the first half (with the wind), the second half replayed:
-    # within 5 % on Bogus Basin and Austin, the target.  Stuttgart
-    # misses it by less than a point: its replay is 6 % too fast even in
-    # sample, because the rider brakes in city traffic where the model
-    # coasts (docs/validation.md); the limit here guards that number.
+@pytest.mark.parametrize("name", ["bogus-basin-climb-power-hr.tcx", "austin-flat-45km-power.tcx",
+                                  "stuttgart-21km-power-hr.gpx"])
+def test_real_rides_held_out(real_fits, name):
+    # Fitted on the first half (with the wind and the first half's cornering
+    # grip), the second half replayed, braking to the recorded speed before
+    # each stop: within 5 % on Bogus Basin, Austin and Stuttgart, the
+    # issue's target.  Without the grip and the stops Stuttgart was -5.3 %
+    # (docs/validation.md).
+    limit = 5.0
     first, second = real_fits[name].holdout
     assert first.fit_km[0] == 0.0 and not first.message
     assert abs(first.error_pct) < limit

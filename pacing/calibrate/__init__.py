@@ -81,6 +81,12 @@ What is fitted, and why so
   (`pacing.calibrate.options.TYRE_CRR`, `SURFACE_FACTOR`).  Where the ride
   fixes Crr, the prior hardly moves it; where the ride confounds it with
   c_wA or the mass, the prior decides, and the warning says so.
+* **The cornering grip** (`ride_grip`, on by default) is not part of the
+  energy balance: it is read off the ride's turns (`pacing.cornering`:
+  the median of v^2 / (g r) where the rider slowed for a turn) and is what
+  `Calibration.model` replays with, so that a rider who takes junctions at
+  0.15 g is not replayed at the tyres' 0.6.  Each half of the held-out
+  check reads its own.
 
 Steps left out
 --------------

@@ -62,11 +62,15 @@ def fit_cda_crr(ride, mass_kg: float, options: CalibrationOptions | dict | None 
         wind = "none"
     outcome = fit_steps(steps, mass_kg, opts, wind)
     notes += outcome.notes
-    calibration = _calibration(steps, outcome, mass_kg, opts, wind, notes)
+    grip = _ride_grip(ride, opts, steps, None)
+    if grip is not None:
+        notes.append(grip.describe())
+    calibration = _calibration(steps, outcome, mass_kg, opts, wind, notes, grip)
     holdout, in_sample = (), (float("nan"), float("nan"))
     if opts.holdout and steps.heading_rad is not None:
-        holdout = checks.holdout_check(ride, steps, mass_kg, opts, wind, outcome,
-                                       lambda half: _calibration(steps, half, mass_kg, opts, wind, []))
+        holdout = checks.holdout_check(
+            ride, steps, mass_kg, opts, wind, outcome,
+            lambda half, span: _calibration(steps, half, mass_kg, opts, wind, [], _ride_grip(ride, opts, steps, span)))
         in_sample = checks.replay_errors(ride, calibration, mass_kg, opts)
     elif opts.holdout:
         notes.append("the ride has no positions: no held-out check (it needs a replay of the course)")
@@ -74,6 +78,20 @@ def fit_cda_crr(ride, mass_kg: float, options: CalibrationOptions | dict | None 
     warnings = checks.warnings_of(outcome, calibration.estimates, opts, mass_kg, drag, holdout)
     return _replace(calibration, holdout=holdout, replay_error_pct=in_sample[0],
                     textbook_replay_error_pct=in_sample[1], warnings=tuple(warnings), notes=tuple(notes))
+
+
+def _ride_grip(ride, opts, steps, span_m):
+    """The cornering grip of the ride (or of a span of it), None without positions or with ``ride_grip`` off."""
+    from ..cornering import ride_grip
+    from ..errors import InputError
+    from ..pieces import cut_ride
+
+    if not opts.ride_grip or steps.heading_rad is None:
+        return None
+    try:
+        return ride_grip(cut_ride(ride, span_m=span_m))
+    except InputError:
+        return None
 
 
 def _replace(calibration, **changes):
@@ -94,7 +112,7 @@ def _estimates(outcome: Outcome) -> dict:
     return out
 
 
-def _calibration(steps, outcome: Outcome, mass_kg, opts, wind, notes) -> Calibration:
+def _calibration(steps, outcome: Outcome, mass_kg, opts, wind, notes, grip=None) -> Calibration:
     p = outcome.problem
     names = p.names
     pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1:] if not b.startswith("sector_")]
@@ -114,7 +132,8 @@ def _calibration(steps, outcome: Outcome, mass_kg, opts, wind, notes) -> Calibra
         steps_used=int(used.sum()), steps_left_out=types.MappingProxyType(left), efficiency=float(opts.efficiency),
         wheel_inertia_kg=float(opts.wheel_inertia_kg), rho_kg_m3=float(np.mean(steps.rho[used])),
         temperature_c=opts.temperature_c, rho_given_kg_m3=opts.rho_kg_m3, wind_model=wind,
-        wind_sectors=int(opts.wind_sectors), notes=tuple(notes))
+        wind_sectors=int(opts.wind_sectors), grip=None if grip is None else grip.grip,
+        grip_corners=0 if grip is None else grip.corners, notes=tuple(notes))
 
 
 def virtual_elevation(ride, mass_kg: float, cda_m2: float, crr: float, options=None, **fields) -> np.ndarray:

@@ -212,8 +212,9 @@ def _holdout(holdout, estimates) -> list[str]:
 def holdout_check(ride, steps, mass_kg, options, wind, outcome, build) -> tuple[HoldOut, ...]:
     """Fit each half of the ride alone (with the whole ride's data weight) and replay the other.
 
-    `build(outcome_of_half)` turns a half's fit into a `Calibration`-like
-    object with ``rider()``, ``model()`` and ``wind_for``.
+    `build(outcome_of_half, span_m)` turns a half's fit into a
+    `Calibration`-like object with ``rider()``, ``model()`` and
+    ``wind_for`` (its cornering grip read off the same half).
     """
     from ..errors import InputError
     from .fit import fit_steps
@@ -226,14 +227,14 @@ def holdout_check(ride, steps, mass_kg, options, wind, outcome, build) -> tuple[
         textbook = _replay_error(ride, _textbook(mass_kg, options), _physics(options), None, predict_span)
         try:
             half = build(fit_steps(steps.restrict(*fit_span), mass_kg, options, wind, weight=outcome.weight,
-                                   jackknife=False))
+                                   jackknife=False), fit_span)
         except InputError as exc:
             out.append(HoldOut(km(fit_span), km(predict_span), float("nan"), textbook, message=str(exc)))
             continue
         error = _replay_error(ride, half.rider(), half.model(), half.wind_for if half.wind_model == "sectors"
                               else None, predict_span)
         out.append(HoldOut(km(fit_span), km(predict_span), error, textbook, cda_m2=half.cda_m2, crr=half.crr,
-                           mass_kg=half.mass_kg, wind_speed_ms=half.wind_speed_ms))
+                           mass_kg=half.mass_kg, wind_speed_ms=half.wind_speed_ms, grip=half.grip))
     return tuple(out)
 
 

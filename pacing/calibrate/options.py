@@ -60,6 +60,8 @@ class CalibrationOptions(Options):
     fit_mass: bool = option(False, "fit the mass freely, without the prior of --mass, --mass-sd and "
                             "--power-scale-sd (what is fitted is mass / power-meter scale)")
     holdout: bool = option(True, "check the fit: fit each half of the ride, predict the other (a replay)")
+    ride_grip: bool = option(True, "replay with the cornering grip the ride shows at its turns (pacing.cornering; "
+                             "--no-ride-grip: the preset's 0.6)")
     max_correlation: float = option(0.9, "parameters whose estimates correlate more are called confounded",
                                     unit="-", low=0.5, high=0.999, flag="")
     window_m: float = option(1000.0, "windows of the ride, each with its own elevation offset", unit="m",

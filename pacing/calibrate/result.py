@@ -61,6 +61,8 @@ class HoldOut:
         mass, no wind) under the same physics.
     cda_m2, crr, mass_kg, wind_speed_ms : float
         What the half's fit gave.
+    grip : float or None
+        The half's cornering grip (None: the preset's).
     message : str
         Why the half could not be fitted, or "".
     """
@@ -73,6 +75,7 @@ class HoldOut:
     crr: float = float("nan")
     mass_kg: float = float("nan")
     wind_speed_ms: float = float("nan")
+    grip: float | None = None
     message: str = ""
 
     def to_dict(self) -> dict:
@@ -114,6 +117,12 @@ class Calibration:
         What the air density was computed from.
     wind_model : str
     wind_sectors : int
+    grip : float or None
+        The cornering grip mu the rider used on the ride's turns
+        (`pacing.cornering.ride_grip`), which `model` replays with; None:
+        the preset's.
+    grip_corners : int
+        The turns it was read from.
     replay_error_pct, textbook_replay_error_pct : float
         The whole ride replayed (`pacing.replay`) with the fit, and with the
         textbook rider: the in-sample error [%] (NaN without the check).
@@ -149,6 +158,8 @@ class Calibration:
     rho_given_kg_m3: float | None
     wind_model: str
     wind_sectors: int
+    grip: float | None = None
+    grip_corners: int = 0
     replay_error_pct: float = float("nan")
     textbook_replay_error_pct: float = float("nan")
     holdout: tuple = field(default=())
@@ -222,7 +233,8 @@ class Calibration:
         return base.replace(**changes)
 
     def model(self, preset: str = "realistic"):
-        """The physics the fit was made with: `preset` with its efficiency, wheels, air density and wind.
+        """The physics the fit was made with: `preset` with its efficiency, wheels, air density and wind,
+        and the cornering grip the ride showed.
 
         A per-sector wind depends on the course's headings: pass
         `wind_for` to `pacing.replay.replay` for it.
@@ -234,6 +246,8 @@ class Calibration:
                    "temperature_c": self.temperature_c}
         if self.wind_speed_ms > 0 and self.wind_model == "constant":
             changes.update(wind_speed_ms=round(self.wind_speed_ms, 6), wind_from_deg=round(self.wind_from_deg, 6))
+        if self.grip is not None:
+            changes["grip"] = self.grip
         return make_model(preset, **changes)
 
     def wind_for(self, course):
@@ -257,7 +271,7 @@ class Calibration:
             "mass_se_kg", "wind_model", "wind_speed_ms", "wind_from_deg", "drag_speed_kmh", "drag_force_n",
             "drag_force_se_n", "rms_m", "n_samples", "n_windows", "windows_total", "window_m", "inflation",
             "steps_total", "steps_used", "efficiency", "wheel_inertia_kg", "rho_kg_m3", "temperature_c",
-            "rho_given_kg_m3", "replay_error_pct", "textbook_replay_error_pct")}
+            "rho_given_kg_m3", "grip", "grip_corners", "replay_error_pct", "textbook_replay_error_pct")}
         out["sector_headwinds_ms"] = [_plain(v) for v in self.sector_headwinds_ms]
         out["estimates"] = {k: v.to_dict() for k, v in self.estimates.items()}
         out["correlations"] = {k: _plain(v) for k, v in self.correlations.items()}

@@ -43,6 +43,9 @@ def calibration_text(c) -> str:
     left = ", ".join(f"{n} {reason}" for reason, n in c.steps_left_out.items())
     lines.append(f"steps       {c.steps_used} of {c.steps_total} used" + (f"; left out: {left}" if left else ""))
     lines.append(f"air         {c.rho_kg_m3:.3f} kg/m^3 (mean), drivetrain efficiency {c.efficiency:g}")
+    if c.grip is not None:
+        lines.append(f"cornering   grip {c.grip:.2f} from {c.grip_corners} turns (the replays corner at it; "
+                     "pacing.cornering)")
     if math.isfinite(c.replay_error_pct):
         lines.append(f"replay      whole ride {c.replay_error_pct:+.1f} % (textbook rider "
                      f"{c.textbook_replay_error_pct:+.1f} %), in sample")
@@ -53,7 +56,8 @@ def calibration_text(c) -> str:
             continue
         lines.append(f"{head}fit km {h.fit_km[0]:.1f}-{h.fit_km[1]:.1f}, predict km {h.predict_km[0]:.1f}-"
                      f"{h.predict_km[1]:.1f}: {h.error_pct:+.1f} % (textbook rider {h.textbook_error_pct:+.1f} %; "
-                     f"that half's CdA {h.cda_m2:.3f}, Crr {h.crr:.4f})")
+                     f"that half's CdA {h.cda_m2:.3f}, Crr {h.crr:.4f}"
+                     + ("" if h.grip is None else f", grip {h.grip:.2f}") + ")")
     lines += [f"warning     {w}" for w in c.warnings] or ["warning     none"]
     lines += [f"note        {n}" for n in c.notes]
     return "\n".join(lines)

@@ -66,6 +66,9 @@ def write_calibration(fit, args, options) -> list[Path]:
     command = " ".join(["pacing calibrate", shlex.quote(str(args.ride)), "--mass", f"{args.mass:g}", *flags])
     wind = (f"; wind {fit.wind_speed_ms:.1f} m/s from {fit.wind_from_deg:.0f} deg (replay with --wind "
             f"{fit.wind_speed_ms:.1f}@{fit.wind_from_deg:.0f})" if fit.wind_model != "none" else "")
+    if fit.grip is not None:
+        wind += (f"; cornering grip {fit.grip:g} from {fit.grip_corners} turns (replay with --grip {fit.grip:g}; "
+                 "a race on closed roads corners at the tyres' limit)")
     header = (f"A rider calibrated by virtual elevation (docs/model.md, \"Rider calibration\") from\n"
               f"{Path(str(args.ride)).name}: {command}\n"
               f"Fitted under drivetrain efficiency {fit.efficiency:g}, the wheels' {fit.wheel_inertia_kg:.2f} kg and "
