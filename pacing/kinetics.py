@@ -405,13 +405,15 @@ class SegmentRide:
         lo, hi = 0.0, max(guess or 0.0, u0, 1.0)
         while balance(hi)[0] <= 0.0:
             lo, hi = hi, 2.0 * hi
-        u = guess if guess is not None and lo < guess < hi else hi
+        u = guess if guess is not None and 0.0 < guess and lo <= guess <= hi else hi
         for _ in range(200):
             value, slope = balance(u)
             if value > 0.0:
                 hi = u
             elif u > 0.0:
                 lo = u
+            if slope > 0.0 and abs(value) <= 4e-16 * u * slope:
+                return u - value / slope  # converged: a Newton step below the last digit (the bracket would bisect)
             new = u - value / slope if slope > 0.0 else 0.5 * (lo + hi)
             if not lo < new < hi:
                 new = 0.5 * (lo + hi)

@@ -116,6 +116,34 @@ def test_one_step_is_the_nlps_segment_at_tight_kinematics():
     assert abs(energy) <= 1e-9 * p * t
 
 
+
+def test_one_step_converges_in_a_few_newton_steps():
+    # Newton's last step is below the last digit; it used to fall on the
+    # bracket's end and hand over to bisection, which then crawled 40-50
+    # halvings to the same root (most of simulate's time on 10,000 segments)
+    class Counted(SegmentRide):
+        __slots__ = ("calls",)
+
+        def drag(self, u):
+            self.calls += 1
+            return super().drag(u)
+
+    rng = np.random.default_rng(7)
+    worst = 0
+    for _ in range(300):
+        seg = Counted(float(rng.uniform(2, 100)), 85.45, 0.5 * 1.2 * 0.3)
+        seg.calls = 0
+        f = 83.0 * 9.81 * (0.004 + float(rng.uniform(-0.05, 0.08)))
+        p, u0 = float(rng.uniform(50, 500)), float(rng.uniform(3, 15))
+        u1 = seg.step(u0, seg.d, p, f, guess=u0)
+        if u1 is None:
+            continue
+        worst = max(worst, seg.calls)
+        t = 2 * seg.d / (u0 + u1)
+        energy = 0.5 * seg.m * (u1**2 - u0**2) + seg.d * (f + seg.k * (u0**2 + u1**2) / 2) - p * t
+        assert abs(energy) <= 1e-9 * p * t
+    assert worst <= 15
+
 def flat(length_m=2000.0, n=200, grades=None):
     x = np.linspace(0, length_m, n + 1)
     z = np.zeros_like(x) if grades is None else np.concatenate([[0.0], np.cumsum(np.diff(x) * grades)])
