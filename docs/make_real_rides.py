@@ -123,7 +123,8 @@ def target(rides) -> str:
     for name, h in back:
         why = (" (that half has fewer than five turns the rider slowed for, so it corners at the preset's 0.6)"
                if h['grip'] is None else "")
-        text += f".  The other way round, fitted on the second half, {name} is {pct(h['error_pct'])}{why}"
+        text += f"{'.  The other way round, fitted on the second half, ' if name == back[0][0] else '; '}{name} is " \
+                f"{pct(h['error_pct'])}{why}"
     return text
 
 
@@ -176,9 +177,9 @@ the section is written by `python docs/make_real_rides.py`.
 
 **The fits** (+- one standard error; "alone": what the ride says without
 the priors; the Crr prior is race tyres on road, 0.0039 +- 0.0014; the
-cornering grip is the median of v^2 / (g r) at the turns the rider slowed
-for, `pacing.cornering`, and the preset's 0.6 where there are fewer than
-five):
+cornering grip is the 90th percentile of v^2 / (g r) over the ride's
+turns, `pacing.cornering`, and the preset's 0.6 where the ride shows the
+rider slowing for fewer than five):
 
 | ride | what it is | CdA [m^2] | Crr | mass / power scale [kg] | wind | cornering grip | warnings |
 |---|---|---|---|---|---|---|---|
@@ -214,17 +215,18 @@ Which physics explains the rest:
   is within {max(abs(n['classes']['pedalling >= 100 W'][1]) for n in numbers.values()):.1f} % on every ride.  Where the rider coasts, the rider
   often brakes, and the power does not show it.  The replay brakes where it
   knows why: before each stop, to the speed recorded there (a rider rolling
-  up to traffic lights), and for turns, at the grip this rider used
-  ({s['fit']['grip']:.2f} g on Stuttgart, {a['fit']['grip']:.2f} g on Austin: junctions in traffic, far below the
-  tyres' 0.6).  The grip is read off the speeds at the turns, never fitted to
-  the time, and the held-out replays use the grip of the half they were
-  fitted on.  What is left is braking for traffic between stops and turns:
-  on Stuttgart the rider coasts at {s['classes']['coasting speeds'][0]:.0f} km/h on average and the model at
+  up to traffic lights), and for turns, at the grip this rider's turns keep
+  under ({s['fit']['grip']:.2f} g on Stuttgart, {a['fit']['grip']:.2f} g on Austin, {sl['fit']['grip']:.2f} g on Slovenia; the tyres'
+  preset is 0.6).  The grip is read off the speeds at the turns, never
+  fitted to the time, and the held-out replays use the grip of the half
+  they were fitted on.  One grip is a cap at every turn, set so that it
+  does not forbid what the rider did at nine in ten of them: the rider
+  takes most junctions slower than that, and the model does not.  That, and
+  braking for traffic between stops and turns, is what is left: on Stuttgart
+  the rider coasts at {s['classes']['coasting speeds'][0]:.0f} km/h on average and the model at
   {s['classes']['coasting speeds'][1]:.0f} km/h.  The textbook rider keeps the preset's grip 0.6.  On Bogus
   Basin's descent, with positions 4 s apart, too few turns show the rider
-  slowing, and the preset's grip stays.  On Slovenia one grip for the whole
-  ride is too little: its {sl['fit']['grip']:.2f} comes from junctions, and brakes the descent's bends
-  harder than the rider did (coasting at {sl['classes']['coasting speeds'][1]:.0f} km/h in the model, {sl['classes']['coasting speeds'][0]:.0f} km/h ridden).
+  slowing, and the preset's grip stays.
 * **Wind.**  Austin in a {a['fit']['wind_speed_ms']:.1f} m/s wind from {a['fit']['wind_from_deg']:.0f} deg (south-east): without the
   wind each half's fit misses the other by tens of per cent, because what
   the wind did on the way out is put into CdA and Crr; with a constant wind

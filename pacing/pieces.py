@@ -122,9 +122,10 @@ class Piece:
         The piece's recorded samples: distance along the path [m] (each
         once) and the time the rider was there [s].
     ends_at_stop : bool
-        Whether the rider stood after the piece (a stop cut, not a lost
-        signal or the end of the record): a replay brakes to the recorded
-        speed at its last point, as the rider did.
+        Whether the rider stood after the piece (a stop cut, also one at
+        the end of the record; not a lost signal, nor a record that ends
+        while moving): a replay brakes to the recorded speed at its last
+        point, as the rider did.
     """
 
     course: Course

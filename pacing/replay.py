@@ -162,6 +162,9 @@ def replay(ride, rider, model=None, *, options: PieceOptions | dict | None = Non
         notes.append("the model has no inertia: each segment is ridden at the steady speed of its power, so coasting "
                      "and short dips of power cost far more time than on a bicycle; --model realistic (or "
                      "--inertia) rides them with momentum")
+    elif model.start_speed_ms or model.finish_speed_ms is not None:
+        notes.append("the model's start and finish speeds are not used: each piece starts at its recorded speed "
+                     "and, where the rider stood after it, brakes to the speed recorded there")
     rider_run = _rider_for(pieces, rider, notes)
     rows = []
     for k, piece in enumerate(pieces.pieces):

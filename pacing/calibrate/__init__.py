@@ -83,10 +83,10 @@ What is fitted, and why so
   c_wA or the mass, the prior decides, and the warning says so.
 * **The cornering grip** (`ride_grip`, on by default) is not part of the
   energy balance: it is read off the ride's turns (`pacing.cornering`:
-  the median of v^2 / (g r) where the rider slowed for a turn) and is what
-  `Calibration.model` replays with, so that a rider who takes junctions at
-  0.15 g is not replayed at the tyres' 0.6.  Each half of the held-out
-  check reads its own.
+  the 90th percentile of v^2 / (g r) over the turns, where the rider
+  slowed for at least five) and is what `Calibration.model` replays with,
+  so that a rider who takes junctions at 0.3 g is not replayed at the
+  tyres' 0.6.  Each half of the held-out check reads its own.
 
 Steps left out
 --------------
