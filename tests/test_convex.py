@@ -251,6 +251,22 @@ def test_ventoux_realistic_cp3_is_certified_at_every_length(length):
 
 
 @pytest.mark.slow
+def test_the_exact_ride_of_a_coarse_ventoux_plan_holds_with_an_exertion_margin():
+    # At 200 m the NLP's step and the exact ride differ by 5e-5 of the time,
+    # but on the climbs above CP that summed to an exertion of 1.0016, over
+    # the replay's 1e-3; cutting segments took it down only slowly and the
+    # solve failed.  The program solved again with E <= 1 - that overshoot
+    # gives a plan the exact ride holds, a fraction of a second slower.
+    course = read_course(shared_real("ventoux-bedoin-nesque-recorded.gpx"), segment_length_m=200)
+    res = nlp.solve(course, AMATEUR, model=Model.realistic(fatigue="cp3", exact_ride=True), sensitivities=False)
+    assert res.success, res.message
+    assert res.extras["exertion_cap"] < 1.0 and res.extras["certified_global"] is True
+    ride = simulate(res.course, AMATEUR, res.power_w, model=res.model)
+    assert ride.max_exertion <= 1 + 1e-3
+    assert res.extras["optimality_gap_s"] <= 1e-4 * res.total_time_s
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["austin-flat-45km-power.tcx", "bogus-basin-climb-power-hr.tcx",
                                   "nice-couillole-stage-course.gpx", "riderman-itt-17km-course.gpx",
                                   "slovenia-hilly-27km-power-hr.tcx.gz", "stuttgart-21km-power-hr.gpx",

@@ -216,14 +216,16 @@ class PacingNLP:
     # ---- one IPOPT solve -------------------------------------------------------
     def solve_raw(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
                   p_max_w: float | None = None, warm=None, tight=None, start: WarmPoint | None = None,
-                  starts=None) -> Solution:
+                  starts=None, exertion_cap: float = 1.0) -> Solution:
         """IPOPT on this course, rider and model from `warm` (a `Result`); no re-check.
 
         `tight` (a boolean per segment, (t, W, q, E) only) makes those
         segments' kinematic inequality an equality; `start` is a primal-dual
         point of this problem (`WarmPoint`) to start from instead of `warm`;
         `starts` (held structure only) a boolean per segment, True where a
-        section of one power starts (`section_starts`).
+        section of one power starts (`section_starts`); `exertion_cap` the
+        upper bound of the exertion (1: the rider's capacity; below it, a
+        margin: `exertion_margin`).
         """
         t0 = time.perf_counter()
         model = model or Model()
@@ -267,6 +269,11 @@ class PacingNLP:
             columns["step"] = (-free, free, np.where(np.isfinite(free), 0.0, step))
         lbx, ubx, x0 = (np.column_stack([np.broadcast_to(columns[v][j], (n,)) for v in form.variables]).ravel()
                         for j in range(3))
+        if exertion_cap < 1.0:
+            ubx = ubx.reshape(n, -1)
+            ubx[:, form.variables.index("exertion")] = np.minimum(ubx[:, form.variables.index("exertion")],
+                                                                   exertion_cap)
+            ubx = ubx.ravel()
         if start is not None:
             x0 = np.clip(start.x, lbx, ubx)
         lbg, ubg = np.tile(form.lbg, n), np.tile(form.ubg, n)
@@ -639,6 +646,8 @@ def refined_solution(course, rider, model, opts: NLPOptions, warm, start=None, s
         warm = None
         course, model = course_next, model_next
     if structure.inertia and relaxed.converged:
+        solution, extra_nit = exertion_margin(problem, solution, rider, opts, starts, tight=solution is not relaxed)
+        nit += extra_nit
         extras = {"refinement": history, "refined_segments": int(course.n_segments),
                   "relaxed_status": relaxed.status_text, "relaxed_time_s": float(np.sum(relaxed.plan["time_s"])),
                   "tight_solve": solution is not relaxed}
@@ -649,6 +658,50 @@ def refined_solution(course, rider, model, opts: NLPOptions, warm, start=None, s
         extras["optimality_gap_s"] = float(np.sum(solution.plan["time_s"]) - extras["relaxed_time_s"])
         solution.extras.update(extras)
     return problem, solution, nit, build
+
+
+#: Most re-solves of `exertion_margin`.
+MARGIN_ROUNDS = 3
+
+
+def exertion_margin(problem, solution: Solution, rider, opts: NLPOptions, starts=None,
+                    tight: bool = False) -> tuple[Solution, int]:
+    """Where simulate's ride of the plan overshoots only the exertion: the program again with E <= 1 - margin.
+
+    The NLP's step and the exact ride (`exact_ride`) differ by a little
+    time on each segment; summed with the exertion's rate where the rider
+    rides above critical power, that can exceed the replay's tolerance of
+    the exertion while the time is well within it, and cutting more
+    segments then removes it only slowly.  The overshoot of the ride over
+    the plan's exertion barely moves when the plan changes a little, so
+    the program is solved again, from its own optimum, with the exertion
+    bounded by 1 minus that overshoot (and a quarter of the tolerance),
+    at most `MARGIN_ROUNDS` times.  The plan is the optimum of that
+    program: a capacity held back, its cost in time in the optimality gap
+    (and the certificate with it).  Returns the solution (``extras``
+    ``exertion_cap`` where one was needed) and the IPOPT iterations spent;
+    `tight`: the solution is the program with every kinematic row an
+    equality, and so is the re-solve.
+    """
+    replay, cap, nit = solution.extras.get("replay"), 1.0, 0
+    tight = np.ones(solution.course.n_segments, dtype=bool) if tight else None
+    for _ in range(MARGIN_ROUNDS):
+        if not replay or not replay["ok"] or abs(replay["rtol"]) > opts.replay_rtol:
+            break
+        excess = replay["max_exertion"] - 1.0
+        if excess <= opts.replay_rtol:
+            break
+        cap -= excess + 0.25 * opts.replay_rtol
+        again = problem.solve_raw(solution.course, rider, model=solution.model, p_min_w=solution.p_min_w,
+                                  p_max_w=solution.p_max_w, tight=tight, start=WarmPoint.of(solution),
+                                  starts=starts, exertion_cap=cap)
+        nit += again.nit
+        if not again.converged:
+            break
+        replay = _replay(again, rider)
+        again.extras.update({**solution.extras, "replay": replay, "exertion_cap": cap})
+        solution = again
+    return solution, nit
 
 
 def _replay(solution: Solution, rider) -> dict:
