@@ -126,16 +126,59 @@ def report(cases: dict) -> str:
                      for k, c in mine.items() if not (c["ok"] and c["cp_ok"])]
     courses = sorted({k.split("|")[0] for k in cases})
     lengths = sorted({int(k.split("|")[1]) for k in cases})
+    starts = wbal_starts(cases, courses)
     body = (f"Courses {', '.join(courses)} (`../shared/tracks/real` and the proxy) at "
             f"{', '.join(map(str, lengths))} m, riders `ecmi2009` and `tracks/riders/amateur-75kg-cp250.toml`, the "
             "models of the script; `nlp.solve` with its defaults and again from constant critical power (\"same "
             f"T\": within {SAME:g} relative; \"largest difference\": T from CP minus T from the default).  "
             "\"Converged\" means `success`: IPOPT converged and `simulate` replayed the plan.  \"Certified\": "
             "`certified_global`.  \"Refined segments\": segments of the final plan over those of the course.  "
-            f"{len(cases)} cases, each stored in `benchmarks/robustness_cases.json` with the date it ran.\n\n"
+            f"{len(cases)} cases, each stored in `benchmarks/robustness_cases.json` with the date it ran "
+            f"({dates(cases)}; the machine above is the last run's).\n\n"
             + "\n".join(rows) + "\n\n" + ("Failures:\n" + "\n".join(f"- {f}" for f in failures) if failures
-                                         else "No case failed."))
+                                         else "No case failed.") + "\n\n" + starts)
     return body
+
+
+def dates(cases: dict) -> str:
+    """How many cases ran on each day."""
+    days = {}
+    for c in cases.values():
+        day = str(c.get("date", "?"))[:10]
+        days[day] = days.get(day, 0) + 1
+    return ", ".join(f"{n} on {day}" for day, n in sorted(days.items()))
+
+
+def wbal_starts(cases: dict, courses) -> str:
+    """What W'bal's second start (from the CP3 optimum) costs and gains, per course (docs/model.md, W'bal)."""
+    rows = ["| course | cases | CP3 start better / the same / constant start better / one start failed | time "
+            "gained by the second start [s] (median / max) | wall of both starts over the constant start's alone "
+            "(median) |", "|---|---|---|---|---|"]
+    for course in courses:
+        mine = [c for k, c in cases.items() if k.split("|")[0] == course and c.get("wbal_times")
+                and len(c["wbal_times"]) == 2 and c.get("wbal_wall")]
+        if not mine:
+            continue
+        gain, ratio, better, worse, failed = [], [], 0, 0, 0
+        for c in mine:
+            constant, cp3 = c["wbal_times"]["constant"], c["wbal_times"]["cp3"]
+            wall = c["wbal_wall"]
+            if wall.get("constant"):
+                ratio.append(sum(v for v in wall.values() if v) / wall["constant"])
+            if constant is None or cp3 is None:
+                failed += 1
+                continue
+            gain.append(max(constant - cp3, 0.0))
+            better += cp3 < constant * (1 - SAME)
+            worse += constant < cp3 * (1 - SAME)
+        same = len(mine) - better - worse - failed
+        spread = f"{statistics.median(gain):.2f} / {max(gain):.2f}" if gain else "-"
+        rows.append(f"| {course} | {len(mine)} | {better} / {same} / {worse} / {failed} | {spread} | "
+                    f"{statistics.median(ratio):.1f}x |" if ratio else "-")
+    return ("**W'bal's two starts** (models W'bal and realistic, every length and rider; the extras "
+            "``wbal_start_times_s`` and ``wbal_start_wall_s`` of each default solve): `solve` runs W'bal from "
+            "the best constant power and again from the convex CP3 optimum, and keeps the faster plan.  The time "
+            "gained is the constant start's time minus the kept one's.\n\n" + "\n".join(rows))
 
 
 def main(argv=None) -> int:
