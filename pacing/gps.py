@@ -183,13 +183,15 @@ class _Points:
     def __init__(self, path, extra=()):
         self.path = path
         self.cols = {k: array("d") for k in COLUMNS + tuple(extra)}
+        self._appends = [(k, col.append) for k, col in self.cols.items()]
         self.n = 0
 
     def add(self, values: dict) -> None:
         if self.n >= MAX_POINTS:
             raise InputError(f"{self.path}: more than {MAX_POINTS:,} points, the limit of a course or ride file")
-        for key, col in self.cols.items():
-            col.append(values.get(key, math.nan))
+        get = values.get
+        for key, append in self._appends:
+            append(get(key, math.nan))
         self.n += 1
 
 
@@ -241,6 +243,18 @@ def _iterparse(data: bytes, path, what: str):
         raise InputError(f"{path}: unreadable {what} ({_one_line(exc)})") from None
 
 
+def _refuse_many(data: bytes, path, tags: tuple) -> None:
+    """Refuse at once a file whose start tags of points (without a namespace prefix) exceed `MAX_POINTS`.
+
+    A count of the bytes ``<tag`` (C speed, a fraction of a second for the
+    200 MB limit) instead of a parse that would stop at the limit only
+    after building 5 million elements.  Prefixed tags (``<g:trkpt``) are
+    not counted here; the streaming count of `_Points` still stops them.
+    """
+    if sum(data.count(b"<" + tag) for tag in tags) > MAX_POINTS:
+        raise InputError(f"{path}: more than {MAX_POINTS:,} points, the limit of a course or ride file")
+
+
 def _fields(el, fields: dict | None) -> dict:
     return {key: _search([el], names) for key, names in (fields or {}).items()}
 
@@ -263,9 +277,11 @@ def _gpx_point(el, path, k: int, fields: dict | None) -> dict:
             values["time"] = _posix(child.text)
         elif tag == "extensions":
             ext.append(child)
-    values["power"], values["hr"], values["cad"] = (_search(ext, tags) for tags in (_POWER_TAGS, _HR_TAGS, _CAD_TAGS))
-    if fields:
-        values.update({key: _search(ext, names) for key, names in fields.items()})
+    if ext:  # no extensions (a course): nothing to search, the columns stay NaN
+        values["power"], values["hr"], values["cad"] = (_search(ext, tags)
+                                                        for tags in (_POWER_TAGS, _HR_TAGS, _CAD_TAGS))
+        if fields:
+            values.update({key: _search(ext, names) for key, names in fields.items()})
     return values
 
 
@@ -283,6 +299,7 @@ def parse_gpx(data: bytes, path="track.gpx", fields: dict | None = None) -> GpsT
         ``speed``, say); they land in ``GpsTrack.extra``.
     """
     extra = tuple(fields or ())
+    _refuse_many(data, path, (b"trkpt", b"rtept"))
     track, route = _Points(path, extra), _Points(path, extra)
     starts = {"trkseg": [], "rte": []}
     names = {"trk": None, "rte": None, "gpx": None}

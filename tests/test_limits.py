@@ -106,6 +106,22 @@ def test_more_points_than_the_limit_in_a_gps_file(monkeypatch, fmt):
         parse(data, f"r.{fmt}")
 
 
+@pytest.mark.parametrize("prefix", ["", "g:"])
+def test_the_gpx_point_limit_before_and_while_parsing(monkeypatch, prefix):
+    # plain tags are counted before the parse (a 6-million-point file is refused in a second, not after
+    # half a minute of parsing); prefixed ones are stopped by the streaming count, with the same line
+    from pacing.gps import parse_gpx
+
+    monkeypatch.setattr("pacing.gps.MAX_POINTS", 3)
+    ns = f' xmlns:{prefix[:-1]}="http://www.topografix.com/GPX/1/1"' if prefix else ' xmlns="http://www.topografix.com/GPX/1/1"'
+    data = (f"<{prefix}gpx{ns}><{prefix}trk><{prefix}trkseg>" + "".join(
+        f'<{prefix}trkpt lat="46.{i}" lon="14"/>' for i in range(5)) + f"</{prefix}trkseg></{prefix}trk></{prefix}gpx>")
+    with pytest.raises(InputError, match=r"^r.gpx: more than 3 points, the limit of a course or ride file$"):
+        parse_gpx(data.encode(), "r.gpx")
+    monkeypatch.setattr("pacing.gps.MAX_POINTS", 5)
+    assert parse_gpx(data.encode(), "r.gpx").n_points == 5
+
+
 def test_a_number_table_says_more_than(tmp_path):
     f = tmp_path / "p.csv"
     f.write_text("power_w\n" + "200\n" * 50)
