@@ -93,11 +93,14 @@ def ride_numbers(name, path, scratch: Path) -> dict:
 
 
 def slovenia_extras(scratch: Path) -> dict:
+    from contextlib import chdir
+
     ride = "tracks/slovenia-hilly-27km-power-hr.tcx.gz"
-    plan = scratch / "plan-slovenia"
-    run(["solve", ride, "--rider", "amateur-75kg-cp250", "--plan", "climb", "--out", str(plan), "--quiet"])
-    review_dir = scratch / "review-slovenia"
-    run(["review", ride, "--plan", str(plan), "--out", str(review_dir)])
+    with chdir(scratch):  # the folders of the section's commands, "plan" and "review", so the figure names them
+        run(["solve", str(ROOT / ride), "--rider", "amateur-75kg-cp250", "--plan", "climb", "--out", "plan",
+             "--quiet"])
+        run(["review", str(ROOT / ride), "--plan", "plan", "--out", "review"])
+    review_dir = scratch / "review"
     shutil.copy(review_dir / "review.png", IMG / "review-slovenia.png")
     review = json.loads((review_dir / "review.json").read_text())
     profile_dir = scratch / "profile-slovenia"

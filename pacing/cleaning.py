@@ -304,6 +304,12 @@ def _check_option(name: str, label: str, value) -> None:
         raise InputError(f"{name}: {label} must be a non-negative number (0: off), got {value!r}")
 
 
+def _filled(s, z) -> np.ndarray:
+    """`z` with its missing values interpolated linearly in `s` (held constant beyond the known ones)."""
+    known = np.isfinite(z)
+    return z if known.all() else np.interp(s, s[known], z[known])
+
+
 def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: float | None,
                  deadband_m: float | None = None, max_grade: float | None = None, elevation: str = "road",
                  curve_m: float | None = None, tolerance_m: float = TOLERANCE_M, name: str = "course",
@@ -361,7 +367,7 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
     s_out = np.unique(s_out)  # sorted; a step of zero length (points nanometres apart) goes
     xo, yo = np.interp(s_out, s, x), np.interp(s_out, s, y)
     known = np.isfinite(z)
-    z_filled = z if known.all() else np.interp(s, s[known], z[known])
+    z_filled = _filled(s, z)
     z_plain = np.interp(s_out, s, z_filled)
     road = {}
     if elevation == "road" and (smooth_m or deadband_m or max_grade or curve_m):
@@ -390,9 +396,8 @@ def clean_points(x_m, y_m, z_m, *, segment_length_m: float | None, smooth_m: flo
         if clipped:
             zo = zo[0] + np.concatenate([[0.0], np.cumsum(limited)])
 
-    if z_before_m is not None:
-        zb = np.asarray(z_before_m, dtype=float)
-        z_filled = zb if np.isfinite(zb).all() else np.interp(s, s[np.isfinite(zb)], zb[np.isfinite(zb)])
+    if z_before_m is not None:  # the report's "before" is the file's elevation
+        z_filled = _filled(s, np.asarray(z_before_m, dtype=float))
         z_plain = np.interp(s_out, s, z_filled)
     before = _grade_range(xo, yo, z_plain)
     after = _grade_range(xo, yo, zo)
@@ -466,10 +471,7 @@ def fill_elevation(s_m, ele_m, name: str = "track") -> tuple[np.ndarray, int]:
     known = np.isfinite(z)
     if not known.any():
         raise InputError(f"{name}: no point has an elevation; a course needs elevations")
-    missing = int(np.count_nonzero(~known))
-    if missing:
-        z = np.interp(s, s[known], z[known])
-    return z, missing
+    return _filled(s, z), int(np.count_nonzero(~known))
 
 
 def course_from_track(track: GpsTrack, *, path="track", options=None, **values) -> Course:
@@ -495,13 +497,13 @@ def course_from_track(track: GpsTrack, *, path="track", options=None, **values) 
         raise InputError(f"{path}: all {track.n_points} points are at the same position; a course needs two")
     lat, lon = track.lat_deg[keep], track.lon_deg[keep]
     steps, _ = geodesic_steps(lat, lon)
-    z, filled = fill_elevation(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep], name=str(path))
+    along = np.concatenate([[0.0], np.cumsum(steps)])
+    z, filled = fill_elevation(along, track.ele_m[keep], name=str(path))
     altimeter, z_read = {}, z
     if opts.elevation == "road":  # the road filter bridges a gap by the road's own shape, not by a straight line
         from .roadprofile import altimeter_steps
 
-        z, removed = altimeter_steps(np.concatenate([[0.0], np.cumsum(steps)]), track.ele_m[keep],
-                                     track.time_s[keep])
+        z, removed = altimeter_steps(along, track.ele_m[keep], track.time_s[keep])
         altimeter = {"altimeter_steps": int(len(removed)), "altimeter_steps_m": round(float(np.abs(removed).sum()), 1)}
     x, y = local_east_north(lat, lon)
     xo, yo, zo, report = clean_points(x, y, z, name=str(path), z_before_m=z_read, **opts.for_gps())

@@ -271,8 +271,8 @@ class PacingNLP:
                         for j in range(3))
         if exertion_cap < 1.0:
             ubx = ubx.reshape(n, -1)
-            ubx[:, form.variables.index("exertion")] = np.minimum(ubx[:, form.variables.index("exertion")],
-                                                                   exertion_cap)
+            e = form.variables.index("exertion")
+            ubx[:, e] = np.minimum(ubx[:, e], exertion_cap)
             ubx = ubx.ravel()
         if start is not None:
             x0 = np.clip(start.x, lbx, ubx)
