@@ -21,11 +21,15 @@ venv: $(VENV)/.installed
 demo: venv
 	MPLBACKEND=Agg $(PY) -m pacing demo --out $(OUT)
 
+# One BLAS thread per test process: pytest-xdist already runs a worker per core, and OpenBLAS's own
+# threads (numpy's and CasADi's) would spin on the same cores (616 -> 563 s for the suite, 2 cores).
+TESTENV := MPLBACKEND=Agg OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
+
 test: venv
-	MPLBACKEND=Agg $(PY) -m pytest -q -n auto --nbmake tests notebooks
+	$(TESTENV) $(PY) -m pytest -q -n auto --nbmake tests notebooks
 
 test-fast: venv
-	MPLBACKEND=Agg $(PY) -m pytest -q -n auto -m "not slow" tests
+	$(TESTENV) $(PY) -m pytest -q -n auto -m "not slow" tests
 
 bench: venv
 	$(PY) benchmarks/run_all.py
