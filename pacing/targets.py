@@ -145,6 +145,15 @@ def gain_kept(held: Result, optimum: Result, base: Result) -> dict:
 def gain_kept_curve(optimum: Result, base: Result, counts=CURVE_COUNTS, *, options=None) -> pd.DataFrame:
     """Gain kept against the number of targets (sections fitted to the optimum, `segment_optimum`).
 
+    Each held plan is solved from the optimum only: under W'bal the second
+    start from the CP3 optimum (`NLPOptions.wbal_cp3_start`) is off unless
+    `options` ask for it.  It halves the curve's work (Ventoux, W'bal,
+    amateur: 113 -> 59 s for the six counts) and made no held time there
+    worse than the better of the two starts by more than 0.5 s of 11,900
+    (`rideable_plan`'s own targets keep both starts: per climb, the CP3
+    start was 11.5 s faster).  `options`: further NLP options (a mapping), or an `NLPOptions`
+    used as given.
+
     Returns
     -------
     pandas.DataFrame
@@ -152,6 +161,10 @@ def gain_kept_curve(optimum: Result, base: Result, counts=CURVE_COUNTS, *, optio
         ``held_gain_s``, ``optimum_gain_s``, ``kept_pct``,
         ``held_max_exertion``.
     """
+    from .solvers import NLPOptions
+
+    if not isinstance(options, NLPOptions):
+        options = {"wbal_cp3_start": False, **(options or {})}
     rows, seen = [], set()
     for count in counts:
         edges = segment_optimum(optimum, int(count))

@@ -100,6 +100,34 @@ def test_held_targets_under_the_realistic_model():
     assert len(np.unique(np.round(held.power_w, 6))) <= len(plan.table)  # one power per section
 
 
+def test_the_curve_solves_w_bal_from_the_optimum_only_unless_asked(monkeypatch):
+    """gain_kept_curve's held plans skip W'bal's second start from CP3; options given by the caller win."""
+    import pacing.targets as targets
+    from pacing.solvers import NLPOptions
+
+    course = pacing.read_course(TRACKS / "slovenia-hilly-27km-power-hr.tcx.gz")
+    rider = pacing.get_preset("amateur-75kg-cp250")
+    model = Model.realistic()
+    optimum = pacing.solve(course, rider, "nlp", model=model)
+    base = pacing.baseline(course, rider, model=model)
+    seen = []
+    real = targets.held_plan
+
+    def spy(opt, edges, *, options=None):
+        held = real(opt, edges, options=options)
+        seen.append((NLPOptions.make(options).wbal_cp3_start, held.extras.get("wbal_start_iterations", {})))
+        return held
+
+    monkeypatch.setattr(targets, "held_plan", spy)
+    curve = targets.gain_kept_curve(optimum, base, (5,))
+    assert seen[-1][0] is False and "cp3" not in seen[-1][1]  # only the start from the optimum was solved
+    assert 0 < curve["kept_pct"].iloc[0] <= 100 + 1e-6
+    targets.gain_kept_curve(optimum, base, (5,), options={"wbal_cp3_start": True})
+    assert seen[-1][0] is True and "cp3" in seen[-1][1]
+    targets.gain_kept_curve(optimum, base, (5,), options=NLPOptions())  # an NLPOptions is used as given
+    assert seen[-1][0] is True
+
+
 def test_a_plan_that_is_not_an_optimum_is_held_as_its_section_means(proxy_optimum):
     optimum, _ = proxy_optimum
     course, rider = optimum.course, optimum.rider
