@@ -8,6 +8,8 @@ Run from the repository root::
    not redistributable, read from there): ``pacing solve ... --preset
    realistic --fatigue cp3 --segment-length 100``, the whole command in a
    fresh process, best of 3; and the library call's read and solve times.
+   Then what a rider runs (`RIDER_COMMAND`: the preset's W'bal, with the
+   targets and the gain-kept curve of ``--out``), once, wall and CPU.
 2. `Model.realistic(fatigue="cp3")` on the proxy resampled to 10,000 and
    100,000 segments: `nlp.solve` with a fresh build (``reuse=False``), its
    IPOPT iterations and refinement rounds; W'bal (`Model.realistic()`) at
@@ -35,6 +37,9 @@ PROXY = ROOT / "tracks" / "ecmi2009-proxy.csv"
 RIDER = ROOT / "tracks" / "riders" / "amateur-75kg-cp250.toml"
 COMMAND = ["pacing", "solve", "../shared/tracks/real/ventoux-bedoin-nesque-recorded.gpx", "--rider",
            "amateur-75kg-cp250", "--preset", "realistic", "--fatigue", "cp3", "--segment-length", "100", "--json"]
+#: What a rider runs: the preset as it is (W'bal), its targets and the gain-kept curve written (the folder last).
+RIDER_COMMAND = ["pacing", "solve", "../shared/tracks/real/ventoux-bedoin-nesque-recorded.gpx", "--rider",
+                 "amateur-75kg-cp250", "--preset", "realistic", "--json", "--out"]
 
 
 def whole_command(repeats: int = 3):
@@ -48,6 +53,23 @@ def whole_command(repeats: int = 3):
         if best is None or seconds < best:
             best, out = seconds, json.loads(run.stdout)
     return best, out
+
+
+def rider_command():
+    """`RIDER_COMMAND` once, into a fresh folder: its wall and CPU time [s] and its summary."""
+    import resource
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as out:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        run = subprocess.run([sys.executable, "-m", *RIDER_COMMAND, out], cwd=ROOT, capture_output=True, text=True)
+        seconds = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if run.returncode != 0:
+        raise SystemExit(f"{' '.join(RIDER_COMMAND)} failed: {run.stderr.strip()}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return seconds, cpu, json.loads(run.stdout)
 
 
 def library_parts(rider):
@@ -89,6 +111,14 @@ def main() -> int:
               f"cleaning the GPX {read_s:.2f} s, `nlp.solve` {solve_s:.2f} s (rounds of IPOPT iterations: "
               f"{rounds(result)}; the rest of the command is Python's start and the imports).", ""]
     print("\n".join(lines[-2:]), flush=True)
+    seconds, cpu, summary = rider_command()
+    starts = summary["wbal_start_wall_s"]
+    lines += [f"What a rider runs, `{' '.join(RIDER_COMMAND)} DIR` (W'bal, with the targets per climb and the "
+              f"gain-kept curve of 5 to 200 targets): **{seconds:.0f} s** (once; {cpu:.0f} s of CPU), "
+              f"{summary['total_time_s']:.1f} s, of which the optimum {summary['wall_time_s']:.1f} s (the CP3 "
+              f"optimum, then W'bal from it {starts['cp3']:.1f} s and from constant power "
+              f"{starts['constant']:.1f} s), the rest the held targets and the curve (`pacing.targets`).", ""]
+    print(lines[-2], flush=True)
     # ---- 2. large courses ----------------------------------------------------
     table = ["| segments | model | solve [s] (build included) | IPOPT iterations (per round) | segments after "
              "refinement | certified | target |", "|---:|---|---:|---|---:|---|---|"]
