@@ -115,8 +115,9 @@ def main() -> int:
     starts = summary["wbal_start_wall_s"]
     lines += [f"What a rider runs, `{' '.join(RIDER_COMMAND)} DIR` (W'bal, with the targets per climb and the "
               f"gain-kept curve of 5 to 200 targets): **{seconds:.0f} s** (once; {cpu:.0f} s of CPU), "
-              f"{summary['total_time_s']:.1f} s, of which the optimum {summary['wall_time_s']:.1f} s (the CP3 "
-              f"optimum, then W'bal from it {starts['cp3']:.1f} s and from constant power "
+              f"the ride {summary['total_time_s']:.1f} s; of the wall time, the optimum "
+              f"{summary['wall_time_s']:.1f} s (the CP3 optimum, then W'bal from it {starts['cp3']:.1f} s and from "
+              f"constant power "
               f"{starts['constant']:.1f} s), the rest the held targets and the curve (`pacing.targets`).", ""]
     print(lines[-2], flush=True)
     # ---- 2. large courses ----------------------------------------------------

@@ -25,12 +25,13 @@ of targets, so a rider can choose how many numbers to hold.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
 from .errors import InputError, SolveError
-from dataclasses import dataclass
-
 from .plan import PLAN_BY, aggregate, km_edges, terrain_sections
 from .result import Result
 
@@ -151,8 +152,8 @@ def gain_kept_curve(optimum: Result, base: Result, counts=CURVE_COUNTS, *, optio
     amateur: 113 -> 59 s for the six counts) and made no held time there
     worse than the better of the two starts by more than 0.5 s of 11,900
     (`rideable_plan`'s own targets keep both starts: per climb, the CP3
-    start was 11.5 s faster).  `options`: further NLP options (a mapping), or an `NLPOptions`
-    used as given.
+    start was 11.5 s faster).  `options`: further NLP options (a mapping),
+    or an `NLPOptions` used as given (its own default keeps both starts).
 
     Returns
     -------
@@ -161,9 +162,7 @@ def gain_kept_curve(optimum: Result, base: Result, counts=CURVE_COUNTS, *, optio
         ``held_gain_s``, ``optimum_gain_s``, ``kept_pct``,
         ``held_max_exertion``.
     """
-    from .solvers import NLPOptions
-
-    if not isinstance(options, NLPOptions):
+    if options is None or isinstance(options, Mapping):  # anything else is NLPOptions.make's to take or refuse
         options = {"wbal_cp3_start": False, **(options or {})}
     rows, seen = [], set()
     for count in counts:

@@ -322,24 +322,26 @@ def test_the_ride_commands_options_are_fields_with_their_units():
 
 _THREADS = """
 import os
+import numpy  # its OpenBLAS and threads come first: only the threads the solve adds are counted
 from pacing.cli import main
+before = len(os.listdir("/proc/self/task"))
 main(["solve", {course!r}, "--method", "nlp", "--quiet"])
-print(len(os.listdir("/proc/self/task")))
+print(len(os.listdir("/proc/self/task")) - before)
 """
+_BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 
 
-@pytest.mark.skipif(not Path("/proc/self/task").is_dir() or (__import__("os").cpu_count() or 1) < 2,
-                    reason="needs Linux's /proc and two cores")
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir() or len(__import__("os").sched_getaffinity(0)) < 2,
+                    reason="needs Linux's /proc and two cores to run on")
 def test_the_cli_solves_with_one_blas_thread_unless_told_otherwise():
     """The CLI's IPOPT starts no BLAS threads of its own; OPENBLAS_NUM_THREADS given by the user wins."""
     import os
 
-    def threads(**env):
-        base = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    def added(**env):
+        base = {k: v for k, v in os.environ.items() if k not in _BLAS_VARIABLES}
         out = subprocess.run([sys.executable, "-c", _THREADS.format(course=str(TRACKS / "ecmi2009-proxy.csv"))],
                              env={**base, **env}, capture_output=True, text=True, timeout=120, check=True)
         return int(out.stdout.split()[-1])
 
-    default, one, two = threads(), threads(OPENBLAS_NUM_THREADS="1"), threads(OPENBLAS_NUM_THREADS="2")
-    # numpy's OpenBLAS is loaded before main() and keeps its threads; CasADi's, loaded by the solve, starts none
-    assert default < two and one <= default <= one + (os.cpu_count() or 1)
+    # CasADi's OpenBLAS, loaded by the first solve, starts threads of its own only when told to
+    assert added() == added(OPENBLAS_NUM_THREADS="1") < added(OPENBLAS_NUM_THREADS="2")
