@@ -118,17 +118,18 @@ def test_no_walls_in_the_nesque_gorges():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("rider", ["ecmi2009", "amateur-75kg-cp250"])
-def test_the_ventoux_solves_on_the_realistic_model(capsys, tmp_path, rider):
+def test_the_ventoux_solves_on_the_realistic_model(capsys, tmp_path):
     """``pacing solve ventoux-bedoin-nesque-recorded.gpx --preset realistic`` at the default segment length.
 
-    It succeeds, and the plan it writes (``segments.csv``, read back with the csv module) has no grade above
-    15 % in the Gorges de la Nesque, km 55-75 (issue 16's done-when).
+    It succeeds, with its targets and curve written, and the plan it writes (``segments.csv``, read back with
+    the csv module) has no grade above 15 % in the Gorges de la Nesque, km 55-75 (issue 16's done-when, with
+    the default rider).  The amateur rider's W'bal plan on the same course is replayed by
+    ``test_convex.test_realistic_plans_replay_on_every_shared_course``; the grades do not depend on the rider.
     """
     import csv
 
-    status, out, err = run(capsys, "solve", shared_real(VENTOUX), "--preset", "realistic", "--rider", rider, "--json",
-                           "--quiet", "--out", tmp_path)
+    status, out, err = run(capsys, "solve", shared_real(VENTOUX), "--preset", "realistic", "--json", "--quiet",
+                           "--out", tmp_path)
     assert status == 0, err
     summary = json.loads(out)
     assert summary["success"] and summary["course_cleaning"]["segment_length_max_m"] == 100.0
