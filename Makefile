@@ -22,7 +22,7 @@ demo: venv
 	MPLBACKEND=Agg $(PY) -m pacing demo --out $(OUT)
 
 # One BLAS thread per test process: pytest-xdist already runs a worker per core, and OpenBLAS's own
-# threads (numpy's and CasADi's) would spin on the same cores (616 -> 563 s for the suite, 2 cores).
+# threads (numpy's and CasADi's) would spin on the same cores.
 TESTENV := MPLBACKEND=Agg OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1
 
 test: venv

@@ -148,12 +148,12 @@ def gain_kept_curve(optimum: Result, base: Result, counts=CURVE_COUNTS, *, optio
 
     Each held plan is solved from the optimum only: under W'bal the second
     start from the CP3 optimum (`NLPOptions.wbal_cp3_start`) is off unless
-    `options` ask for it.  It halves the curve's work (Ventoux, W'bal,
-    amateur: 113 -> 59 s for the six counts) and made no held time there
-    worse than the better of the two starts by more than 0.5 s of 11,900
-    (`rideable_plan`'s own targets keep both starts: per climb, the CP3
-    start was 11.5 s faster).  `options`: further NLP options (a mapping),
-    or an `NLPOptions` used as given (its own default keeps both starts).
+    `options` ask for it.  That halves the curve's work, and on the Ventoux
+    ride and the Nice-Couillole course no held time came out more than 0.5 s (of 3 to
+    6 hours) worse than the better of the two starts.  `rideable_plan`'s own
+    targets keep both starts: per climb, the plan from the CP3 start was 5
+    to 12 s quicker there.  `options`: further NLP options (a mapping), or an
+    `NLPOptions` used as given (its own default keeps both starts).
 
     Returns
     -------

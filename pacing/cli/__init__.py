@@ -94,10 +94,9 @@ BLAS_THREADS = "1"
 
 def main(argv: list[str] | None = None) -> int:
     # IPOPT's linear algebra (MUMPS on CasADi's own OpenBLAS, loaded at the first solve, after this line) gains
-    # nothing from BLAS threads on these banded programs, and they spin on the other cores: on 2 cores the same
-    # wall time for twice the CPU (Ventoux, W'bal, --out: 1:56 either way, 116 against 216 s of CPU; the
-    # 100,000-segment solve 32 s either way, 32 against 39 s).  That core belongs to the batch's and the web's
-    # other solves.  OPENBLAS_NUM_THREADS set by the user wins.
+    # nothing from BLAS threads on these banded programs, and they spin on the other cores: the same wall time
+    # for up to twice the CPU (measured in the commit that set this), and that core belongs to the batch's and
+    # the web's other solves.  OPENBLAS_NUM_THREADS set by the user wins (docs/cli.md).
     os.environ.setdefault("OPENBLAS_NUM_THREADS", BLAS_THREADS)
     parser = get_parser()
     args = parser.parse_args(argv)
