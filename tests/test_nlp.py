@@ -434,3 +434,32 @@ def test_cli_json_has_the_heuristic_keys_and_sensitivities(capsys):
     assert set(out["sensitivities"]) == {"s_per_w_cp", "s_per_kj_awc", "s_per_kg_mass_loss",
                                          "s_per_0p01_m2_cda_loss"}
     assert all(isinstance(v, float) and v > 0 for v in out["sensitivities"].values())
+
+
+_THREADED = """
+from concurrent.futures import ThreadPoolExecutor
+import pacing
+from pacing import Model
+
+course = pacing.read_course({course!r})
+rider = pacing.get_preset("amateur-75kg-cp250")
+models = [Model.realistic(fatigue="cp3"), Model.realistic(), Model(), Model.realistic(fatigue="cp3")]
+alone = [pacing.solve(course, rider, "nlp", model=m).total_time_s for m in models]
+with ThreadPoolExecutor(4) as pool:  # the same cached problems, entered from four threads at once
+    together = list(pool.map(lambda m: pacing.solve(course, rider, "nlp", model=m).total_time_s, models * 2))
+print(max(abs(a - b) for a, b in zip(alone * 2, together)))
+"""
+
+
+def test_solves_from_threads_at_once_give_the_same_plans():
+    """nlp.solve from several threads on the same cached problems: no crash, the plans of one thread.
+
+    Run in a child process: before the solve lock, this aborted the interpreter (double free in CasADi).
+    """
+    import subprocess
+    import sys
+
+    code = _THREADED.format(course=str(TRACKS / "slovenia-hilly-27km-power-hr.tcx.gz"))
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert float(run.stdout.split()[-1]) <= 1e-6

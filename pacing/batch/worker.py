@@ -24,8 +24,8 @@ import numpy as np
 
 from ..errors import PacingError
 
-#: A Dask worker may run several threads; the cached CasADi solver keeps its
-#: statistics per Function, not per call, so one process solves one case at a time.
+#: A Dask worker may run several threads.  The NLP is serialized per process anyway
+#: (`pacing.solvers.nlp`), but a case's CPU time is the process's, so one case at a time.
 _SOLVE_LOCK = threading.Lock()
 
 

@@ -31,7 +31,9 @@ certificate of `pacing.solvers.certify` decides.
 
 Build once, solve many: `PacingNLP` holds the problem for one segment count
 and structure with course and rider as parameters; `get_problem` keeps one
-per (segment count, structure, IPOPT options) in a cache.
+per (segment count, structure, IPOPT options) in a cache.  Solves from
+several threads are safe and run one at a time (`_SOLVE_LOCK`); to solve
+side by side, use processes (`pacing.batch`).
 
 References
 ----------
@@ -44,6 +46,8 @@ References
 """
 from __future__ import annotations
 
+import functools
+import threading
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -61,6 +65,22 @@ from .staged import StagedNLP
 
 __all__ = ["DEFAULT_PMAX_FRACTION", "PacingNLP", "SCALARS", "SEGMENT_PARAMETERS", "SENSITIVITIES", "Structure",
            "default_ipopt_options", "get_problem", "initial_guess", "make_segment", "simulate_start", "solve"]
+
+#: One NLP solve at a time per process.  A built problem calls back into Python for its derivative blocks
+#: (`pacing.solvers.staged`), and between two callbacks another thread could enter the same CasADi solver:
+#: two threads solving on one cached problem aborted the interpreter (double free).  Threads gain nothing
+#: from solving side by side anyway (the callbacks hold the GIL); processes do (batch, web).
+_SOLVE_LOCK = threading.RLock()
+
+
+def _serialized(fun):
+    """`fun` under `_SOLVE_LOCK` (re-entrant: a solve may solve again, for a start or a held plan)."""
+    @functools.wraps(fun)
+    def locked(*args, **kwargs):
+        with _SOLVE_LOCK:
+            return fun(*args, **kwargs)
+    return locked
+
 
 #: The MATLAB's cap: a segment is dropped when P + deltaP + 0.05 Pm > Pm.
 DEFAULT_PMAX_FRACTION = 0.95
@@ -214,6 +234,7 @@ class PacingNLP:
         self.build_time_s = time.perf_counter() - t0
 
     # ---- one IPOPT solve -------------------------------------------------------
+    @_serialized
     def solve_raw(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
                   p_max_w: float | None = None, warm=None, tight=None, start: WarmPoint | None = None,
                   starts=None, exertion_cap: float = 1.0) -> Solution:
@@ -303,6 +324,7 @@ class PacingNLP:
                         formulation=form, starts=None if starts is None else np.asarray(starts, dtype=bool),
                         wall_time_s=time.perf_counter() - t0)
 
+    @_serialized
     def solve(self, course, rider, *, model: Model | None = None, p_min_w: float = 0.0,
               p_max_w: float | None = None, warm=None, sensitivities: bool = True,
               replay_rtol: float = 1e-3, slack_rtol: float = 1e-4) -> Result:
@@ -314,6 +336,7 @@ class PacingNLP:
         return result.replace(wall_time_s=time.perf_counter() - t0)
 
     # ---- post-processing: every plan is re-checked by simulate ----------------
+    @_serialized
     def finish(self, solution: Solution, rider, *, sensitivities: bool = True, replay_rtol: float = 1e-3,
                slack_rtol: float = 1e-4, nit: int | None = None, gap_rtol: float = 1e-4) -> Result:
         """The `Result` of a solve: the plan replayed by `simulate`, its certificate and sensitivities."""
@@ -419,6 +442,7 @@ def get_problem(n: int, ipopt_options: dict | None = None, structure: Structure 
     return _cached_problem(n, structure, options)
 
 
+@_serialized
 def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Model | None = None,
           **values) -> Result:
     """Fastest plan for `course` and `rider` (IPOPT through CasADi).
