@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import PacingError
 
-#: A Dask worker may run several threads.  The NLP is serialized per process anyway
+#: A Dask worker may run several threads.  Each cached NLP takes one thread at a time anyway
 #: (`pacing.solvers.nlp`), but a case's CPU time is the process's, so one case at a time.
 _SOLVE_LOCK = threading.Lock()
 

@@ -32,8 +32,10 @@ certificate of `pacing.solvers.certify` decides.
 Build once, solve many: `PacingNLP` holds the problem for one segment count
 and structure with course and rider as parameters; `get_problem` keeps one
 per (segment count, structure, IPOPT options) in a cache.  Solves from
-several threads are safe and run one at a time (`_SOLVE_LOCK`); to solve
-side by side, use processes (`pacing.batch`).
+several threads are safe: each problem takes one thread at a time
+(`_serialized`), so threads solving on the same cached problem wait for
+each other; processes (`pacing.batch`) or ``reuse=False`` solve side by
+side.
 
 References
 ----------
@@ -66,19 +68,18 @@ from .staged import StagedNLP
 __all__ = ["DEFAULT_PMAX_FRACTION", "PacingNLP", "SCALARS", "SEGMENT_PARAMETERS", "SENSITIVITIES", "Structure",
            "default_ipopt_options", "get_problem", "initial_guess", "make_segment", "simulate_start", "solve"]
 
-#: One NLP solve at a time per process.  A built problem calls back into Python for its derivative blocks
-#: (`pacing.solvers.staged`), and between two callbacks another thread could enter the same CasADi solver:
-#: two threads solving on one cached problem aborted the interpreter (double free).  Threads gain nothing
-#: from solving side by side anyway (the callbacks hold the GIL); processes do (batch, web).
-_SOLVE_LOCK = threading.RLock()
+def _serialized(method):
+    """`method` of a `PacingNLP` under the problem's own lock: one thread at a time in its CasADi solvers.
 
-
-def _serialized(fun):
-    """`fun` under `_SOLVE_LOCK` (re-entrant: a solve may solve again, for a start or a held plan)."""
-    @functools.wraps(fun)
-    def locked(*args, **kwargs):
-        with _SOLVE_LOCK:
-            return fun(*args, **kwargs)
+    CasADi releases the GIL while IPOPT runs, so a second thread could enter
+    the same built solver: two threads solving on one cached problem aborted
+    the interpreter (double free).  Different problems still solve side by
+    side.
+    """
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
     return locked
 
 
@@ -224,6 +225,7 @@ class PacingNLP:
         if n < 1:
             raise InputError("a course needs at least one segment")
         t0 = time.perf_counter()
+        self._lock = threading.RLock()  # `_serialized`: solve calls finish, and both may come from any thread
         self.n = n
         self.structure = structure or Structure()
         self.formulation = self.structure.formulation
@@ -442,7 +444,6 @@ def get_problem(n: int, ipopt_options: dict | None = None, structure: Structure 
     return _cached_problem(n, structure, options)
 
 
-@_serialized
 def solve(course, rider, options: NLPOptions | dict | None = None, *, model: Model | None = None,
           **values) -> Result:
     """Fastest plan for `course` and `rider` (IPOPT through CasADi).
