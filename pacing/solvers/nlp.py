@@ -48,11 +48,10 @@ References
 """
 from __future__ import annotations
 
-import functools
 import threading
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import lru_cache, wraps
 
 import numpy as np
 
@@ -68,6 +67,7 @@ from .staged import StagedNLP
 __all__ = ["DEFAULT_PMAX_FRACTION", "PacingNLP", "SCALARS", "SEGMENT_PARAMETERS", "SENSITIVITIES", "Structure",
            "default_ipopt_options", "get_problem", "initial_guess", "make_segment", "simulate_start", "solve"]
 
+
 def _serialized(method):
     """`method` of a `PacingNLP` under the problem's own lock: one thread at a time in its CasADi solvers.
 
@@ -76,7 +76,7 @@ def _serialized(method):
     the interpreter (double free).  Different problems still solve side by
     side.
     """
-    @functools.wraps(method)
+    @wraps(method)
     def locked(self, *args, **kwargs):
         with self._lock:
             return method(self, *args, **kwargs)
