@@ -11,7 +11,7 @@ altimeter, steps where it re-calibrates, spikes, multipath of tens of
 metres in a gorge, gaps.
 
 `road_profile` finds the profile h on a grid of `STEP_M` metres of
-distance as the solution of a linear program (HiGHS, exact):
+distance as the solution of a linear program:
 
     minimise   sum_i w_i |z_i - h(s_i)|                     misfit (robust: L1)
              + lam sum_j |g_(j+1) - g_j|                    grade breaks (L1 trend filter [2]_)
@@ -69,10 +69,12 @@ alone would follow a step that persists: it is a level change, and the
 profile has to climb it somewhere.  A stretch of many such changes is not
 a step but noise (multipath in a gorge), and is left to the reweighting.
 
-Long courses are solved in blocks of `BLOCK_M` with `OVERLAP_M` of look
-ahead, each block starting from the height and grade where the one before
-ended, so the work and the memory grow linearly with the length and the
-profile has no seams.
+The program is solved over the whole course at once by an interior-point
+method whose every step is one banded Cholesky factorisation
+(`pacing.banded_lp`), so the work and the memory grow linearly with the
+length, and the profile is the optimum of the whole course (no blocks, no
+seams).  Where the optimum is not unique, it is the centre of the optimal
+set, not one of its corners.
 
 References
 ----------
@@ -93,16 +95,15 @@ import numpy as np
 
 from .errors import InputError
 
-#: The grade-break weight when no smoothing is asked for [m^2]: only where no sample decides, the straightest profile.
-TIE_BREAK = 1e-6
+#: The grade-break weight when no smoothing is asked for [m^2]: `trend_weight` of 1 m, a tenth of the grid, so that
+#: it takes out no undulation the grid can hold, and only where no sample decides makes the profile the straightest.
+#: (Smaller weights put the program's costs ten orders of magnitude apart, more than the interior point resolves.)
+TIE_BREAK = 1.0 / (8.0 * math.pi)
 #: Spacing of the profile's grid [m].
 STEP_M = 10.0
-#: Length of one linear program [m] and its look-ahead into the next block [m].
-BLOCK_M = 20_000.0
-OVERLAP_M = 2_000.0
 #: A stretch this long without an elevation is a gap [m]: each side is profiled apart, and the gap is the straight
-#: line between them (a block's program, which only sees its look-ahead, would carry the last grade on into it).
-GAP_M = OVERLAP_M / 2
+#: line between them (the program alone would only ask for few grade breaks there, which many profiles have).
+GAP_M = 1000.0
 #: Grades beyond this need evidence [-]: the upper end of the design standards for public roads.
 STEEP_GRADE = 0.15
 #: What a grade beyond `STEEP_GRADE` costs [m of misfit per m of road and unit of grade].
@@ -122,6 +123,8 @@ STEP_GRADE = 0.15
 STEP_TOLERANCE_M = 1.0
 #: ... with no other such change within this distance [m].
 STEP_ALONE_M = 500.0
+#: Values a running median takes at a time (8 MB).
+MEDIAN_CHUNK = 1 << 20
 #: Running median of the distance to that profile over this much road [m] ...
 NOISE_WINDOW_M = 1000.0
 #: ... and the noise scale below which a sample keeps its full weight [m].
@@ -145,6 +148,24 @@ def sample_weights(s_m) -> np.ndarray:
     return np.maximum(w, 0.1)
 
 
+def running_median(x, size: int) -> np.ndarray:
+    """The median of each `size` (odd) neighbours of `x`, the ends repeated beyond it.
+
+    That is ``scipy.ndimage.median_filter(x, size, mode="nearest")``, in
+    numpy over windows of `MEDIAN_CHUNK` values at a time (bounded memory),
+    without importing scipy.ndimage for one filter.
+    """
+    x = np.asarray(x, dtype=float)
+    half = size // 2
+    windows = np.lib.stride_tricks.sliding_window_view(np.concatenate([np.full(half, x[0]), x, np.full(half, x[-1])]),
+                                                       size)
+    out = np.empty(len(x))
+    rows = max(1, MEDIAN_CHUNK // size)
+    for a in range(0, len(x), rows):
+        out[a:a + rows] = np.median(windows[a:a + rows], axis=1)
+    return out
+
+
 def altimeter_steps(s_m, z_m, t_s) -> tuple[np.ndarray, np.ndarray]:
     """The record without its altimeter steps (module doc), and the height of each step removed [m].
 
@@ -161,8 +182,6 @@ def altimeter_steps(s_m, z_m, t_s) -> tuple[np.ndarray, np.ndarray]:
     steps_m : numpy.ndarray
         The departure of each step from the local grade [m], in order.
     """
-    from scipy.ndimage import median_filter
-
     s, z, t = (np.asarray(a, dtype=float) for a in (s_m, z_m, t_s))
     known = np.flatnonzero(np.isfinite(z))
     if len(known) < 3:
@@ -170,7 +189,7 @@ def altimeter_steps(s_m, z_m, t_s) -> tuple[np.ndarray, np.ndarray]:
     ds, dz, dt = np.diff(s[known]), np.diff(z[known]), np.diff(t[known])
     grade = dz / np.maximum(ds, 1e-3)
     size = max(3, int(round(STEP_TREND_M / max(float(np.median(ds)), 0.1)))) | 1
-    departure = dz - median_filter(grade, size=size, mode="nearest") * ds
+    departure = dz - running_median(grade, size) * ds
     sudden = np.abs(departure) > STEP_GRADE * ds + STEP_TOLERANCE_M
     at = np.flatnonzero(sudden)
     where = s[known][at]
@@ -286,78 +305,30 @@ def detector_profile(grid, s, z, w) -> np.ndarray:
 
 def noise_scale(grid, h, s, z) -> np.ndarray:
     """The local noise scale [m] on `grid`: running median of |z - h| over `NOISE_WINDOW_M`, as a standard deviation."""
-    from scipy.ndimage import median_filter
-
     away = np.abs(z - np.interp(s, grid, h))
     size = max(1, int(round(NOISE_WINDOW_M / (grid[1] - grid[0])))) | 1
-    return np.maximum(NOISE_FLOOR_M, median_filter(np.interp(grid, s, away), size=size, mode="nearest") / 0.6745)
+    return np.maximum(NOISE_FLOOR_M, running_median(np.interp(grid, s, away), size) / 0.6745)
 
 
 def _profile(grid, s, z, w, *, smooth_m, max_grade, curve_m, steep):
-    """The linear program over `grid`, block by block (module doc)."""
-    m = len(grid) - 1
-    dx = grid[1] - grid[0]
+    """The linear program over the whole `grid` (module doc), by `pacing.banded_lp`: heights relative to the
+    median sample, grade and curve rows as height differences over one and two grid steps [m]."""
+    from . import banded_lp
+
+    nodes = len(grid)
+    dx = (grid[-1] - grid[0]) / (nodes - 1)
     lam = trend_weight(smooth_m) if smooth_m else TIE_BREAK  # without any, a stretch without data has no unique height
-    cap = max_grade if max_grade else None
-    bend = dx / (100.0 * curve_m) if curve_m else None
-    h = np.empty(m + 1)
-    block = max(int(round(BLOCK_M / dx)), 50)
-    ahead = max(int(round(OVERLAP_M / dx)), 20)
-    start = 0  # first node of this block's kept part; the nodes start and start + 1 are fixed after the first block
-    while True:
-        stop = min(m, start + block + ahead)
-        keep = m if stop == m else start + block
-        inside = (s >= grid[start]) & (s <= grid[stop])
-        fixed = None if start == 0 else (h[start], h[start + 1])
-        h[start:stop + 1] = _solve_block(grid[start:stop + 1], s[inside], z[inside], w[inside], lam, cap, bend,
-                                         steep, fixed, fallback=float(z[np.argmin(np.abs(s - grid[start]))]))
-        if keep == m:
-            return grid, h
-        start = keep
-
-
-def _solve_block(grid, s, z, w, lam, cap, bend, steep, fixed, fallback):
-    """One linear program: heights h (m + 1), misfits e+ e- (n), grade breaks k+ k- (m - 1), steepness u (m)."""
-    import scipy.sparse as sp
-    from scipy.optimize import linprog
-
-    m = len(grid) - 1
-    dx = (grid[-1] - grid[0]) / m
-    n, nk = len(s), m - 1
-    if n == 0:  # no elevation in this stretch: carry on straight from where the profile is
-        base = fixed[0] if fixed is not None else fallback
-        slope = (fixed[1] - fixed[0]) / dx if fixed is not None else 0.0
-        return base + slope * (grid - grid[0])
-    nu = m if steep is not None else 0
-    pos = np.clip((s - grid[0]) / dx, 0.0, m)
-    j = np.minimum(np.floor(pos).astype(int), m - 1)
-    f = pos - j
-    rows = np.arange(n)
-    A = sp.csr_matrix((np.concatenate([1 - f, f]), (np.concatenate([rows, rows]), np.concatenate([j, j + 1]))),
-                      shape=(n, m + 1))
-    D1 = sp.diags([-np.ones(m), np.ones(m)], [0, 1], shape=(m, m + 1)) / dx
-    D2 = sp.diags([np.ones(nk), -2 * np.ones(nk), np.ones(nk)], [0, 1, 2], shape=(nk, m + 1)) / dx
-    zero = lambda r, c: sp.csr_matrix((r, c))  # noqa: E731
-    eye_n, eye_k, eye_u = sp.identity(n, format="csr"), sp.identity(nk, format="csr"), sp.identity(nu, format="csr")
-    a_eq = sp.vstack([sp.hstack([A, eye_n, -eye_n, zero(n, 2 * nk + nu)]),
-                      sp.hstack([D2, zero(nk, 2 * n), -eye_k, eye_k, zero(nk, nu)])]).tocsc()
-    b_eq = np.concatenate([z, np.zeros(nk)])
-    ub, rhs = [], []
-    if cap is not None:
-        pad = zero(m, 2 * n + 2 * nk + nu)
-        ub += [sp.hstack([D1, pad]), sp.hstack([-D1, pad])]
-        rhs += [np.full(2 * m, cap)]
-    if nu:
-        pad = zero(m, 2 * n + 2 * nk)
-        ub += [sp.hstack([D1, pad, -eye_u]), sp.hstack([-D1, pad, -eye_u])]
-        rhs += [np.full(2 * m, steep[0])]
-    bounds = [(None, None)] * (m + 1) + [(0, None)] * (2 * n) + [(0, bend)] * (2 * nk) + [(0, None)] * nu
-    if fixed is not None:
-        bounds[0] = (fixed[0], fixed[0])
-        bounds[1] = (fixed[1], fixed[1])
-    cost = np.concatenate([np.zeros(m + 1), w, w, np.full(2 * nk, lam), np.full(nu, steep[1] * dx if nu else 0.0)])
-    res = linprog(cost, A_ub=sp.vstack(ub).tocsc() if ub else None, b_ub=np.concatenate(rhs) if rhs else None,
-                  A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    if res.status != 0:  # pragma: no cover - feasible by construction: the previous grade can always bend to flat
-        raise RuntimeError(f"road profile: HiGHS did not solve the program ({res.message})")
-    return res.x[:m + 1]
+    base = float(np.median(z))
+    first, second = banded_lp.difference(nodes, 1), banded_lp.difference(nodes, 2)
+    flat1, flat2 = np.zeros(nodes - 1), np.zeros(nodes - 2)
+    penalties = [banded_lp.Penalty(banded_lp.interpolation(grid[0], dx, nodes, s), z - base, w),
+                 banded_lp.Penalty(second, flat2, np.full(nodes - 2, lam / dx))]
+    if steep is not None:
+        penalties.append(banded_lp.Penalty(first, flat1, np.full(nodes - 1, steep[1]), np.full(nodes - 1, steep[0] * dx)))
+    bounds = []
+    if max_grade:
+        bounds.append(banded_lp.Bound(first, flat1, np.full(nodes - 1, max_grade * dx)))
+    if curve_m:
+        bounds.append(banded_lp.Bound(second, flat2, np.full(nodes - 2, dx * dx / (100.0 * curve_m))))
+    h, _ = banded_lp.solve(nodes, penalties, bounds, start=np.interp(grid, s, z) - base)
+    return grid, h + base

@@ -141,19 +141,54 @@ def test_noisy_stretches_weigh_less():
     assert np.sqrt(np.mean(err_u ** 2)) > 3 * np.sqrt(np.mean(err ** 2))
 
 
-def test_blocks_have_no_seams(monkeypatch):
-    rng = np.random.default_rng(9)
-    s = np.arange(0.0, 12_000.0, 10.0)
-    z = road(s, [0.04, -0.02, 0.05], [4000.0, 8000.0]) + rng.normal(0.0, 0.5, len(s))
-    monkeypatch.setattr(roadprofile, "BLOCK_M", 3000.0)
-    monkeypatch.setattr(roadprofile, "OVERLAP_M", 1000.0)
+def _highs_profile(grid, s, z, w, lam, cap, bend, steep):
+    """The same linear program written out for HiGHS (scipy.optimize.linprog): the oracle of the interior point."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    m, dx, n = len(grid) - 1, grid[1] - grid[0], len(s)
+    nk = m - 1
+    pos = np.clip((s - grid[0]) / dx, 0.0, m)
+    j = np.minimum(np.floor(pos).astype(int), m - 1)
+    f = pos - j
+    rows = np.arange(n)
+    A = sp.csr_matrix((np.r_[1 - f, f], (np.r_[rows, rows], np.r_[j, j + 1])), shape=(n, m + 1))
+    D1 = sp.diags([-np.ones(m), np.ones(m)], [0, 1], shape=(m, m + 1)) / dx
+    D2 = sp.diags([np.ones(nk), -2 * np.ones(nk), np.ones(nk)], [0, 1, 2], shape=(nk, m + 1)) / dx
+    zero = lambda r, c: sp.csr_matrix((r, c))  # noqa: E731
+    # variables: h (m + 1), misfits e+ e- (n), grade breaks k+ k- (nk), steepness u (m)
+    a_eq = sp.vstack([sp.hstack([A, sp.identity(n), -sp.identity(n), zero(n, 2 * nk + m)]),
+                      sp.hstack([D2, zero(nk, 2 * n), -sp.identity(nk), sp.identity(nk), zero(nk, m)])])
+    pad = zero(m, 2 * n + 2 * nk)
+    ub = sp.vstack([sp.hstack([D1, pad, zero(m, m)]), sp.hstack([-D1, pad, zero(m, m)]),
+                    sp.hstack([D1, pad, -sp.identity(m)]), sp.hstack([-D1, pad, -sp.identity(m)])])
+    rhs = np.r_[np.full(2 * m, cap), np.full(2 * m, steep[0])]
+    bounds = [(None, None)] * (m + 1) + [(0, None)] * (2 * n) + [(0, bend)] * (2 * nk) + [(0, None)] * m
+    cost = np.r_[np.zeros(m + 1), w, w, np.full(2 * nk, lam), np.full(m, steep[1] * dx)]
+    res = linprog(cost, A_ub=ub.tocsc(), b_ub=rhs, A_eq=a_eq.tocsc(), b_eq=np.r_[z, np.zeros(nk)], bounds=bounds,
+                  method="highs")
+    assert res.status == 0, res.message
+    return res.x[:m + 1]
+
+
+@pytest.mark.parametrize("seed", [9, 10])
+def test_a_long_course_is_one_program_at_its_optimum(seed):
+    """12 km of a noisy road with a spike and a dip, as one program: its objective is HiGHS's to 1e-7."""
+    rng = np.random.default_rng(seed)
+    s = np.arange(0.0, 12_000.0, 7.0)
+    z = road(s, [0.04, -0.02, 0.11], [4000.0, 8000.0]) + rng.normal(0.0, 1.5, len(s))
+    z[300] += 40.0
+    z[900:905] -= 20.0
     grid, h, _ = profile(s, z, adaptive=False)
-    monkeypatch.setattr(roadprofile, "BLOCK_M", 1e9)
-    grid1, h1, _ = profile(s, z, adaptive=False)
-    # the blocks see 1 km ahead; what lies beyond can only move the profile by a little
-    assert np.max(np.abs(h - h1)) < 0.2
-    g = np.diff(h) / np.diff(grid)
-    assert np.max(np.abs(np.diff(g))) <= (grid[1] - grid[0]) / 300 + 1e-9  # the curve bound holds across seams
+    dx = grid[1] - grid[0]
+    args = (s, z, sample_weights(s), trend_weight(100.0), 0.25, dx / 300.0,
+            (roadprofile.STEEP_GRADE, roadprofile.STEEP_COST_M))
+    best = _highs_profile(grid, *args)
+    value, feasible = _objective(grid, h, *args)
+    reference, _ = _objective(grid, best, *args)
+    assert feasible
+    assert value == pytest.approx(reference, rel=1e-7)
+    assert np.max(np.abs(h - best)) < 0.5  # where the optimum is not unique the two may differ, not by metres
 
 
 def _objective(grid, h, s, z, w, lam, cap, bend, steep):
@@ -188,6 +223,15 @@ def test_the_solution_is_optimal():
 def test_no_elevation_is_an_error():
     with pytest.raises(InputError, match="no point has an elevation"):
         road_profile([0.0, 10.0, 20.0], [np.nan] * 3, smooth_m=100, max_grade=0.25, curve_m=3, name="c")
+
+
+@pytest.mark.parametrize("n, size, chunk", [(1, 3, 1 << 20), (7, 29, 1 << 20), (5000, 101, 1 << 20), (5000, 101, 700)])
+def test_the_running_median_is_scipys(n, size, chunk, monkeypatch):
+    from scipy.ndimage import median_filter
+
+    monkeypatch.setattr(roadprofile, "MEDIAN_CHUNK", chunk)  # 700: six windows at a time
+    x = np.random.default_rng(n).normal(size=n)
+    np.testing.assert_array_equal(roadprofile.running_median(x, size), median_filter(x, size=size, mode="nearest"))
 
 
 def test_sample_weights_are_distances():

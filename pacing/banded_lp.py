@@ -1,0 +1,309 @@
+"""Piecewise-linear penalties of banded maps of one vector: a linear program solved in O(n) per step.
+
+The road profile (`pacing.roadprofile`) is the minimiser over heights h of
+
+    sum_k c_k max(0, |(B h)_k - a_k| - e_k)      subject to   |(C h)_l - b_l| <= r_l
+
+with B and C banded (each row touches a few neighbouring heights: an
+interpolation between two grid nodes, a first or a second difference).
+Written as a linear program in epigraph form, one auxiliary variable
+v_k >= |(B h)_k - a_k| - e_k (and v_k >= 0 where e_k > 0) per penalty
+row, it is solved here by Mehrotra's primal-dual interior-point method
+[1]_ from an infeasible start.  The auxiliary variables enter the Newton
+system of each step through their own rows only, so they are eliminated
+row by row, and what remains is ``sum B^T diag(omega) B``: a symmetric
+positive definite band matrix of the heights' size, factored by LAPACK's
+band Cholesky once per step (band LU where rounding breaks it) and used
+for the predictor and the corrector.  A step costs O(n) time and memory
+for n heights and rows, as in l1 trend filtering [2]_, and 20 to 40 steps
+reach a duality gap of 1e-9 of the objective.
+
+Where the optimum is not unique (a median between two samples), the
+interior-point method ends near the centre of the optimal face, not at a
+vertex as the simplex method would.
+
+References
+----------
+.. [1] S. Mehrotra, "On the implementation of a primal-dual interior point
+   method", SIAM J. Optimization 2(4), 575-601, 1992; J. Nocedal and
+   S. J. Wright, "Numerical Optimization", 2nd ed., Springer, 2006,
+   section 14.2 (the predictor-corrector algorithm).
+.. [2] S.-J. Kim, K. Koh, S. Boyd and D. Gorinevsky, "l1 trend filtering",
+   SIAM Review 51(2), 339-360, 2009.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Stop when the duality gap (relative to the objective), the largest primal residual (to the largest right-hand
+#: side) and the dual residual (its 2-norm, to the costs' 2-norm) are below this.
+TOLERANCE = 1e-8
+#: Steps before giving up.
+MAX_STEPS = 200
+#: Fraction of the step to the boundary of the positive orthant.
+STEP_FRACTION = 0.995
+
+
+@dataclass(frozen=True)
+class Band:
+    """The banded map y = B h: row r is ``coef[r] @ h[start[r]:start[r] + width]``."""
+
+    start: np.ndarray  # int, one per row
+    coef: np.ndarray  # (rows, width)
+
+    @property
+    def width(self) -> int:
+        return self.coef.shape[1]
+
+    def __call__(self, h: np.ndarray) -> np.ndarray:
+        return sum(self.coef[:, a] * h[self.start + a] for a in range(self.width))
+
+    def transpose(self, y: np.ndarray, size: int) -> np.ndarray:
+        """B^T y, of length `size`."""
+        return sum(np.bincount(self.start + a, self.coef[:, a] * y, minlength=size) for a in range(self.width))
+
+    def add_gram(self, ab: np.ndarray, omega: np.ndarray) -> None:
+        """Add B^T diag(omega) B to `ab`, a symmetric band matrix in LAPACK's upper storage."""
+        u, size = ab.shape[0] - 1, ab.shape[1]
+        for a in range(self.width):
+            for b in range(a, self.width):
+                ab[u - (b - a)] += np.bincount(self.start + b, omega * self.coef[:, a] * self.coef[:, b],
+                                               minlength=size)
+
+
+def interpolation(grid_start: float, dx: float, nodes: int, s: np.ndarray) -> Band:
+    """The linear interpolation at `s` of values on the regular grid ``grid_start + dx * arange(nodes)``."""
+    pos = np.clip((np.asarray(s, dtype=float) - grid_start) / dx, 0.0, nodes - 1)
+    j = np.minimum(np.floor(pos).astype(int), nodes - 2)
+    f = pos - j
+    return Band(j, np.column_stack([1.0 - f, f]))
+
+
+def difference(nodes: int, order: int) -> Band:
+    """The `order`-th difference (1 or 2) of values on `nodes` grid nodes (not divided by the spacing)."""
+    coef = {1: [-1.0, 1.0], 2: [1.0, -2.0, 1.0]}[order]
+    rows = nodes - order
+    return Band(np.arange(rows), np.tile(coef, (rows, 1)))
+
+
+@dataclass(frozen=True)
+class Penalty:
+    """``cost * max(0, |B h - target| - excess)``, row by row (cost > 0, excess >= 0)."""
+
+    band: Band
+    target: np.ndarray
+    cost: np.ndarray
+    excess: np.ndarray | None = None  # None: 0
+
+
+@dataclass(frozen=True)
+class Bound:
+    """``|B h - target| <= limit``, row by row (limit > 0)."""
+
+    band: Band
+    target: np.ndarray
+    limit: np.ndarray
+
+
+class _Rows:
+    """One term's rows in the epigraph form G x <= f: + (``B h - v <= target + excess``), - (``-B h - v <= excess -
+    target``) and, for a penalty with an excess, 0 (``-v <= 0``); a bound has no v.  Their slacks s, multipliers l
+    and, for a penalty, the auxiliary variables v."""
+
+    def __init__(self, term, h, scale):
+        self.term, self.band = term, term.band
+        self.penalty = isinstance(term, Penalty)
+        n = len(term.target)
+        self.floor = self.penalty and term.excess is not None
+        excess = np.asarray(term.excess, dtype=float) if self.floor else (0.0 if self.penalty else term.limit)
+        self.hi, self.lo = excess + term.target, excess - term.target  # right-hand sides of the rows + and -
+        y = self.band(h)
+        if self.penalty:
+            self.cost = np.broadcast_to(np.asarray(term.cost, dtype=float), (n,))
+            self.v = np.maximum(np.abs(y - term.target) - excess, 0.0) + scale
+            zero = 0.01 * self.cost if self.floor else None
+            self.l = [(self.cost - (zero if self.floor else 0.0)) / 2] * 2 + ([zero] if self.floor else [])
+        else:
+            self.v = np.zeros(n)
+            self.l = [np.full(n, 1e-3 * scale)] * 2
+        self.s = [np.maximum(f - g, scale) for f, g in zip(self.rhs(), self.lhs(y))]
+
+    def rhs(self):
+        return [self.hi, self.lo] + ([0.0] if self.floor else [])
+
+    def lhs(self, y):
+        """G x of each row."""
+        if not self.penalty:
+            return [y, -y]
+        return [y - self.v, -y - self.v] + ([-self.v] if self.floor else [])
+
+    def objective(self) -> float:
+        return float(np.dot(self.cost, self.v)) if self.penalty else 0.0
+
+    def dual_v(self):
+        """The dual residual of v: its cost less the multipliers of its rows (each row has -1 on v)."""
+        return self.cost - sum(self.l) if self.penalty else None
+
+
+def _factor(ab: np.ndarray):
+    """A solver of ``A x = b`` for the symmetric band matrix A in LAPACK's upper storage `ab`.
+
+    Band Cholesky; where rounding makes a pivot of a nearly singular matrix
+    negative (near the optimum the rows' weights span twenty orders of
+    magnitude), band LU with partial pivoting, which is backward stable
+    without definiteness.
+    """
+    from numpy.linalg import LinAlgError
+    from scipy.linalg import cho_solve_banded, cholesky_banded
+    from scipy.linalg.lapack import dgbtrf, dgbtrs
+
+    try:
+        factor = cholesky_banded(ab, lower=False, check_finite=False)
+        return lambda b: cho_solve_banded((factor, False), b, check_finite=False)
+    except LinAlgError:
+        pass
+    u, n = ab.shape[0] - 1, ab.shape[1]
+    general = np.zeros((3 * u + 1, n))  # LAPACK's general band storage, u rows for the fill-in on top
+    for d in range(u + 1):
+        general[2 * u - d, d:] = ab[u - d, d:]  # A[j - d, j]
+        general[2 * u + d, :n - d] = ab[u - d, d:]  # A[j + d, j] = A[j, j + d]
+    lu, pivots, info = dgbtrf(general, u, u)
+    if info != 0:
+        raise RuntimeError("banded LP: the Newton system is singular")
+    return lambda b: dgbtrs(lu, u, u, b[:, None], pivots)[0][:, 0]
+
+
+def _longest(values, steps) -> float:
+    """The largest step in [0, 1] that keeps every value positive."""
+    alpha = 1.0
+    for v, dv in zip(values, steps):
+        neg = dv < 0
+        if neg.any():
+            alpha = min(alpha, float(np.min(-v[neg] / dv[neg])))
+    return alpha
+
+
+def solve(size: int, penalties, bounds=(), *, start=None, tolerance: float = TOLERANCE,
+          max_steps: int = MAX_STEPS) -> tuple[np.ndarray, dict]:
+    """The minimiser h of the sum of `penalties` subject to `bounds` (module doc).
+
+    Parameters
+    ----------
+    size : int
+        Length of h.
+    penalties, bounds : sequence of Penalty, Bound
+        The terms; their bands' rows index h.
+    start : array_like, optional
+        Where the method starts (default zeros); it need not be feasible.
+
+    Returns
+    -------
+    h : numpy.ndarray
+        The minimiser.
+    info : dict
+        ``objective``, ``steps``, ``gap`` (the duality gap), ``primal`` (the largest primal residual) and
+        ``dual`` (the 2-norm of the dual residual).
+
+    Raises
+    ------
+    RuntimeError
+        No convergence in `max_steps`, or a diverging run (the bounds may be infeasible).
+    """
+
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # a diverging run ends in the check below
+        return _solve(size, penalties, bounds, start, tolerance, max_steps)
+
+
+def _solve(size, penalties, bounds, start, tolerance, max_steps):
+    h = np.zeros(size) if start is None else np.array(start, dtype=float)
+    rows = [_Rows(t, h, 1.0) for t in [*penalties, *bounds]]
+    width = max(r.band.width for r in rows)
+    cost_scale = 1.0 + math.sqrt(sum(float(np.dot(r.cost, r.cost)) for r in rows if r.penalty))
+    rhs_scale = 1.0 + max(float(np.max(np.abs(f))) for r in rows for f in r.rhs()[:2])
+    count = sum(len(s) for r in rows for s in r.s)
+    for step in range(max_steps + 1):
+        ys = [r.band(h) for r in rows]
+        rp = [[g + s - f for g, s, f in zip(r.lhs(y), r.s, r.rhs())] for r, y in zip(rows, ys)]
+        rv = [r.dual_v() for r in rows]
+        rh = sum(r.band.transpose(r.l[0] - r.l[1], size) for r in rows)
+        gap = sum(float(np.dot(s, l)) for r in rows for s, l in zip(r.s, r.l))
+        objective = sum(r.objective() for r in rows)
+        primal = max(float(np.max(np.abs(p))) for ps in rp for p in ps)
+        dual = math.sqrt(float(np.dot(rh, rh)) + sum(float(np.dot(v, v)) for v in rv if v is not None))
+        info = {"objective": objective, "steps": step, "gap": gap, "primal": primal, "dual": dual}
+        if not np.isfinite([gap, primal, dual]).all() or not np.isfinite(h).all():
+            break
+        if (gap <= tolerance * max(1.0, abs(objective)) and primal <= tolerance * rhs_scale
+                and dual <= tolerance * cost_scale):
+            return h, info
+        if step == max_steps:
+            break
+        mu = gap / count
+        # Eliminate v row by row: D = l / s per row; kappa, delta and omega per term row (module doc).
+        ds = [[l / s for s, l in zip(r.s, r.l)] for r in rows]
+        ab = np.zeros((width, size))
+        ab[-1] += 1e-12 * cost_scale  # keeps the factor definite where no row touches a height
+        parts = []
+        for r, d in zip(rows, ds):
+            d0 = d[2] if r.floor else 0.0
+            if r.penalty:
+                delta = d[0] + d[1] + d0
+                parts.append((d[1] - d[0], delta))
+                r.band.add_gram(ab, (4 * d[0] * d[1] + (d[0] + d[1]) * d0) / delta)
+            else:
+                parts.append(None)
+                r.band.add_gram(ab, d[0] + d[1])
+        solve_h = _factor(ab)
+
+        def direction(rc):
+            """The Newton direction (dh, and per term dv, dl, ds) for complementarity residuals `rc`."""
+            rhs, kept = -rh, []
+            for r, d, p, v, part, c in zip(rows, ds, rp, rv, parts, rc):
+                rho = [a - b / l for a, b, l in zip(p, c, r.l)]
+                beta = None
+                if part is not None:
+                    beta = -v + d[0] * rho[0] + d[1] * rho[1] + (d[2] * rho[2] if r.floor else 0.0)
+                    rhs = rhs - r.band.transpose(part[0] * beta / part[1] + d[0] * rho[0] - d[1] * rho[1], size)
+                else:
+                    rhs = rhs - r.band.transpose(d[0] * rho[0] - d[1] * rho[1], size)
+                kept.append((rho, beta))
+            dh = solve_h(rhs)
+            out = []
+            for r, d, (rho, beta), part, c in zip(rows, ds, kept, parts, rc):
+                dy = r.band(dh)
+                if part is not None:
+                    dv = (beta - part[0] * dy) / part[1]
+                    dl = [d[0] * (dy - dv + rho[0]), d[1] * (-dy - dv + rho[1])]
+                    if r.floor:
+                        dl.append(d[2] * (-dv + rho[2]))
+                else:
+                    dv = None
+                    dl = [d[0] * (dy + rho[0]), d[1] * (-dy + rho[1])]
+                out.append((dv, dl, [-(q + s * x) / l for q, s, x, l in zip(c, r.s, dl, r.l)]))
+            return dh, out
+
+        def steps(moves):
+            """The primal and dual step lengths to the boundary along `moves`."""
+            return (_longest([s for r in rows for s in r.s], [x for _, _, dsl in moves for x in dsl]),
+                    _longest([l for r in rows for l in r.l], [x for _, dl, _ in moves for x in dl]))
+
+        # Predictor (affine scaling), then Mehrotra's centring and second-order corrector.
+        _, aff = direction([[s * l for s, l in zip(r.s, r.l)] for r in rows])
+        alpha_p, alpha_d = steps(aff)
+        mu_aff = sum(float(np.dot(s + alpha_p * x, l + alpha_d * y))
+                     for r, (_, dl, dsl) in zip(rows, aff) for s, l, x, y in zip(r.s, r.l, dsl, dl)) / count
+        sigma = (mu_aff / mu) ** 3
+        dh, cor = direction([[s * l + x * y - sigma * mu for s, l, x, y in zip(r.s, r.l, dsl, dl)]
+                             for r, (_, dl, dsl) in zip(rows, aff)])
+        alpha_p, alpha_d = (min(1.0, STEP_FRACTION * a) for a in steps(cor))
+        h = h + alpha_p * dh
+        for r, (dv, dl, dsl) in zip(rows, cor):
+            if dv is not None:
+                r.v = r.v + alpha_p * dv
+            r.s = [s + alpha_p * x for s, x in zip(r.s, dsl)]
+            r.l = [l + alpha_d * y for l, y in zip(r.l, dl)]
+    raise RuntimeError(f"banded LP: no convergence after {info['steps']} steps (gap {info['gap']:.3g}, primal residual "
+                       f"{info['primal']:.3g}, dual residual {info['dual']:.3g}); are the bounds feasible?")
