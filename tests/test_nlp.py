@@ -8,6 +8,7 @@ numerically on every bundled course.  Every tolerance says why it is what
 it is.
 """
 import json
+import math
 from functools import lru_cache
 from pathlib import Path
 
@@ -186,6 +187,24 @@ def test_initial_guess_is_the_best_constant_power(fatigue):
     # with inertia the search runs on the steady model and the guess is simulated with inertia
     inertia = nlp.initial_guess(course, rider, model.replace(inertia=True))
     assert inertia.power_w[0] == guess.power_w[0] and "end_speed_ms" in inertia.series
+
+
+@pytest.mark.parametrize("f, lo, hi", [(lambda x: x ** 3 - 2.0, 0.0, 5.0), (lambda x: math.exp(x) - 1e4, -3.0, 40.0),
+                                       (lambda x: np.sign(x - 0.3) * abs(x - 0.3) ** 0.2, 0.0, 1.0),
+                                       (lambda x: -1.0 if x < 412.25 else 1.0, 250.0, 1200.0)])
+def test_the_bracketed_root_is_brents(f, lo, hi):
+    from scipy.optimize import brentq
+
+    calls = []
+    x = constant.bracketed_root(lambda v: calls.append(v) or f(v), lo, hi, xtol=1e-10)
+    assert x == pytest.approx(brentq(f, lo, hi, xtol=1e-12), abs=1e-9)
+    assert len(calls) < 90  # at worst two evaluations halve the bracket
+
+
+def test_the_best_constant_power_exhausts_the_rider():
+    course, rider = read_course(PROXY), get_preset("ecmi2009")
+    p = constant.best_power(course, rider, xtol_w=1e-8)
+    assert simulate(course, rider, p - 1e-6).max_exertion < 1.0 < simulate(course, rider, p + 1e-6).max_exertion
 
 
 # ---- (b) random starts reach the same time -----------------------------------
