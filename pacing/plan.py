@@ -56,7 +56,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from .errors import InputError
 from .result import Result, hms
@@ -254,6 +253,8 @@ def aggregate(result: Result, edges_m, *, climb_grade: float = CLIMB_GRADE) -> p
     h_edge, z_edge, e_edge = (np.interp(edges, s, v) for v in (h, course.z_m, e))
     grade = np.diff(z_edge) / np.diff(h_edge)
     elapsed = np.cumsum(time)
+    import pandas as pd  # on demand: a solve that writes no table need not import it
+
     frame = pd.DataFrame({
         "section": np.arange(1, nrow + 1),
         "kind": [_kind(g, climb_grade) for g in grade],

@@ -59,7 +59,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from .errors import InputError
 from .options import Options, option
@@ -156,6 +155,8 @@ def mean_maximal_power(rides, durations, max_gap_s: float = 10.0) -> pd.DataFram
                 best = (float(means[i]), name, float(i))
         if best[0] >= 0:
             rows.append({"duration_s": int(d), "power_w": best[0], "ride": best[1], "start_s": best[2]})
+    import pandas as pd  # on demand: the command line imports this module for every command
+
     return pd.DataFrame(rows, columns=["duration_s", "power_w", "ride", "start_s"])
 
 

@@ -11,7 +11,6 @@ import types
 from dataclasses import dataclass, field
 
 import numpy as np
-import pandas as pd
 
 from .course import Course
 from .rider import Rider
@@ -170,6 +169,8 @@ class Result:
 
     def to_frame(self) -> pd.DataFrame:
         """One row per segment."""
+        import pandas as pd  # on demand: a solve that writes no table need not import it
+
         c = self.course
         return pd.DataFrame({
             "segment": np.arange(1, c.n_segments + 1),

@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from .errors import InputError
 from .options import Options, option
@@ -70,6 +69,8 @@ class ReviewOptions(Options):
 
 def read_plan(folder) -> tuple[pd.DataFrame, dict]:
     """``plan.csv`` and ``summary.json`` of a ``pacing solve ... --out`` folder (the summary may be absent)."""
+    import pandas as pd  # on demand: the command line imports this module for every command
+
     folder = Path(folder)
     path = folder / "plan.csv"
     if not path.is_file():
@@ -243,6 +244,8 @@ def _exertion_along(ride, t, km, rider, fatigue, opts, notes) -> pd.DataFrame:
                          "the three-parameter exertion is infinite there")
         e = cumulative_exertion(exertion_rate(np.minimum(p, cap), pmax_w=rider.pmax_w, cp_w=rider.cp_w,
                                               awc_j=rider.awc_j))
+    import pandas as pd
+
     return pd.DataFrame({"time_s": grid, "km": np.interp(grid, t, km), "power_w": p, "exertion": e})
 
 
@@ -293,6 +296,8 @@ def _sections(plan, along, t, km, stopped, notes) -> pd.DataFrame:
             "planned_exertion_end": float(r.exertion_end),
             "ridden_exertion_end": float(np.interp(b, grid, e)),
             "ridden_exertion_max": float(e[inside].max()) if inside.any() else float(np.interp(b, grid, e))})
+    import pandas as pd
+
     table = pd.DataFrame(rows)
     table["power_diff_w"] = table["ridden_power_w"] - table["planned_power_w"]
     table["gained_s"] = table["planned_time_s"] - table["ridden_time_s"]

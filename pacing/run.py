@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import time
 
-import pandas as pd
 
 from .model import Model
 from .result import Result
@@ -127,6 +126,8 @@ def compare(course, rider, *, model: Model | None = None, methods=None, options:
         rows.append({**{k: s[k] for k in ("method", "success", "status", "total_time_s", "time_hms", "avg_power_w",
                                           "final_exertion", "max_exertion", "iterations", "wall_time_s")},
                      **gain(r, base)})
+    import pandas as pd  # on demand: a solve that writes no table need not import it
+
     frame = pd.DataFrame(rows, columns=COMPARE_COLUMNS)
     report = model is None or model.is_report
     frame.attrs.update(course=course.name, rider=rider.name, model="report" if model is None else model.name,

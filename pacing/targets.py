@@ -29,7 +29,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from .errors import InputError, SolveError
 from .plan import PLAN_BY, aggregate, km_edges, terrain_sections
@@ -172,6 +171,8 @@ def gain_kept_curve(optimum: Result, base: Result, counts=CURVE_COUNTS, *, optio
         seen.add(len(edges) - 1)
         held = held_plan(optimum, edges, options=options)
         rows.append({"targets": len(edges) - 1, **gain_kept(held, optimum, base)})
+    import pandas as pd  # on demand: the command line imports this module for every command
+
     return pd.DataFrame(rows, columns=["targets", "held_time_s", "held_gain_s", "optimum_gain_s", "kept_pct",
                                        "held_max_exertion"])
 
