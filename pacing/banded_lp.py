@@ -15,8 +15,12 @@ row by row, and what remains is ``sum B^T diag(omega) B``: a symmetric
 positive definite band matrix of the heights' size, factored by LAPACK's
 band Cholesky once per step (band LU where rounding breaks it) and used
 for the predictor and the corrector.  A step costs O(n) time and memory
-for n heights and rows, as in l1 trend filtering [2]_, and 20 to 40 steps
-reach a duality gap of 1e-9 of the objective.
+for n heights and rows, as in l1 trend filtering [2]_, and 15 to 70 steps
+reach a duality gap of `TOLERANCE` of the objective (the road profiles of
+the shared real files, with and without added noise).  A run that jams at
+the boundary of the positive orthant, which rounding can do near the
+optimum of a degenerate program, ends at its best iterate if that is
+within `LOOSE` times the tolerance.
 
 Where the optimum is not unique (a median between two samples), the
 interior-point method ends near the centre of the optimal face, not at a
@@ -30,6 +34,8 @@ References
    section 14.2 (the predictor-corrector algorithm).
 .. [2] S.-J. Kim, K. Koh, S. Boyd and D. Gorinevsky, "l1 trend filtering",
    SIAM Review 51(2), 339-360, 2009.
+.. [3] N. J. Higham, "Accuracy and Stability of Numerical Algorithms",
+   2nd ed., SIAM, 2002, chapter 12 (iterative refinement).
 """
 from __future__ import annotations
 
@@ -43,6 +49,12 @@ import numpy as np
 TOLERANCE = 1e-8
 #: Steps before giving up.
 MAX_STEPS = 200
+#: Steps of iterative refinement of each Newton solve (while they halve its residual).
+REFINEMENTS = 2
+#: Steps shorter than this (primal and dual) end the run: it is jammed at the boundary ...
+JAMMED = 1e-10
+#: ... or out of steps; then its best iterate is the answer if it is within this many times the tolerance.
+LOOSE = 100.0
 #: Fraction of the step to the boundary of the positive orthant.
 STEP_FRACTION = 0.995
 
@@ -51,27 +63,43 @@ STEP_FRACTION = 0.995
 class Band:
     """The banded map y = B h: row r is ``coef[r] @ h[start[r]:start[r] + width]``."""
 
-    start: np.ndarray  # int, one per row
+    start: np.ndarray  # int, one per row, non-decreasing
     coef: np.ndarray  # (rows, width)
+
+    def __post_init__(self):
+        # rows r = 0, 1, ... starting at r (a difference): slices instead of gathers and scatters
+        object.__setattr__(self, "regular", bool(len(self.start) == 0 or (self.start[0] == 0 and np.all(
+            np.diff(self.start) == 1))))
 
     @property
     def width(self) -> int:
         return self.coef.shape[1]
 
     def __call__(self, h: np.ndarray) -> np.ndarray:
+        n = len(self.start)
+        if self.regular:
+            return sum(self.coef[:, a] * h[a:a + n] for a in range(self.width))
         return sum(self.coef[:, a] * h[self.start + a] for a in range(self.width))
 
     def transpose(self, y: np.ndarray, size: int) -> np.ndarray:
         """B^T y, of length `size`."""
+        if self.regular:
+            out, n = np.zeros(size), len(self.start)
+            for a in range(self.width):
+                out[a:a + n] += self.coef[:, a] * y
+            return out
         return sum(np.bincount(self.start + a, self.coef[:, a] * y, minlength=size) for a in range(self.width))
 
     def add_gram(self, ab: np.ndarray, omega: np.ndarray) -> None:
         """Add B^T diag(omega) B to `ab`, a symmetric band matrix in LAPACK's upper storage."""
-        u, size = ab.shape[0] - 1, ab.shape[1]
+        u, size, n = ab.shape[0] - 1, ab.shape[1], len(self.start)
         for a in range(self.width):
             for b in range(a, self.width):
-                ab[u - (b - a)] += np.bincount(self.start + b, omega * self.coef[:, a] * self.coef[:, b],
-                                               minlength=size)
+                w = omega * self.coef[:, a] * self.coef[:, b]
+                if self.regular:  # entry (r + a, r + b), stored at ab[u - (b - a), r + b]
+                    ab[u - (b - a), b:b + n] += w
+                else:
+                    ab[u - (b - a)] += np.bincount(self.start + b, w, minlength=size)
 
 
 def interpolation(grid_start: float, dx: float, nodes: int, s: np.ndarray) -> Band:
@@ -154,36 +182,58 @@ def _factor(ab: np.ndarray):
     Band Cholesky; where rounding makes a pivot of a nearly singular matrix
     negative (near the optimum the rows' weights span twenty orders of
     magnitude), band LU with partial pivoting, which is backward stable
-    without definiteness.
+    without definiteness.  Each solve is refined against A itself while
+    that halves the residual [3]_.
     """
     from numpy.linalg import LinAlgError
     from scipy.linalg import cho_solve_banded, cholesky_banded
     from scipy.linalg.lapack import dgbtrf, dgbtrs
 
+    u, n = ab.shape[0] - 1, ab.shape[1]
     try:
         factor = cholesky_banded(ab, lower=False, check_finite=False)
-        return lambda b: cho_solve_banded((factor, False), b, check_finite=False)
+        raw = lambda b: cho_solve_banded((factor, False), b, check_finite=False)  # noqa: E731
     except LinAlgError:
-        pass
-    u, n = ab.shape[0] - 1, ab.shape[1]
-    general = np.zeros((3 * u + 1, n))  # LAPACK's general band storage, u rows for the fill-in on top
-    for d in range(u + 1):
-        general[2 * u - d, d:] = ab[u - d, d:]  # A[j - d, j]
-        general[2 * u + d, :n - d] = ab[u - d, d:]  # A[j + d, j] = A[j, j + d]
-    lu, pivots, info = dgbtrf(general, u, u)
-    if info != 0:
-        raise RuntimeError("banded LP: the Newton system is singular")
-    return lambda b: dgbtrs(lu, u, u, b[:, None], pivots)[0][:, 0]
+        general = np.zeros((3 * u + 1, n))  # LAPACK's general band storage, u rows for the fill-in on top
+        for d in range(u + 1):
+            general[2 * u - d, d:] = ab[u - d, d:]  # A[j - d, j]
+            general[2 * u + d, :n - d] = ab[u - d, d:]  # A[j + d, j] = A[j, j + d]
+        lu, pivots, info = dgbtrf(general, u, u)
+        if info != 0:
+            raise RuntimeError("banded LP: the Newton system is singular") from None
+        raw = lambda b: dgbtrs(lu, u, u, b[:, None], pivots)[0][:, 0]  # noqa: E731
+
+    def solve(b):
+        """`raw`, and up to `REFINEMENTS` steps of iterative refinement while they lower the residual."""
+        x = raw(b)
+        r = b - _band_times(ab, x)
+        size = float(np.linalg.norm(r))
+        for _ in range(REFINEMENTS):
+            trial = x + raw(r)
+            r_trial = b - _band_times(ab, trial)
+            if not float(np.linalg.norm(r_trial)) < 0.5 * size:
+                break
+            x, r, size = trial, r_trial, float(np.linalg.norm(r_trial))
+        return x
+
+    return solve
+
+
+def _band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A x for the symmetric band matrix A in LAPACK's upper storage `ab`."""
+    u = ab.shape[0] - 1
+    y = ab[u] * x
+    for d in range(1, u + 1):
+        y[:-d] += ab[u - d, d:] * x[d:]
+        y[d:] += ab[u - d, d:] * x[:-d]
+    return y
 
 
 def _longest(values, steps) -> float:
-    """The largest step in [0, 1] that keeps every value positive."""
-    alpha = 1.0
-    for v, dv in zip(values, steps):
-        neg = dv < 0
-        if neg.any():
-            alpha = min(alpha, float(np.min(-v[neg] / dv[neg])))
-    return alpha
+    """The largest step in [0, 1] that keeps every value (all positive) positive."""
+    # v + a dv >= 0 while a (-dv / v) <= 1; fmax passes over 0 / 0 (a value at 0 that does not move)
+    worst = max(float(np.fmax.reduce(-dv / v)) for v, dv in zip(values, steps))
+    return 1.0 if worst <= 1.0 else 1.0 / worst
 
 
 def solve(size: int, penalties, bounds=(), *, start=None, tolerance: float = TOLERANCE,
@@ -205,12 +255,13 @@ def solve(size: int, penalties, bounds=(), *, start=None, tolerance: float = TOL
         The minimiser.
     info : dict
         ``objective``, ``steps``, ``gap`` (the duality gap), ``primal`` (the largest primal residual) and
-        ``dual`` (the 2-norm of the dual residual).
+        ``dual`` (the 2-norm of the dual residual); ``loose`` where a jammed run (steps shorter than
+        `JAMMED`) or one out of steps ended at its best iterate, within `LOOSE` times the tolerance.
 
     Raises
     ------
     RuntimeError
-        No convergence in `max_steps`, or a diverging run (the bounds may be infeasible).
+        No iterate within `LOOSE` times the tolerance, or a diverging run (the bounds may be infeasible).
     """
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # a diverging run ends in the check below
@@ -224,6 +275,7 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
     cost_scale = 1.0 + math.sqrt(sum(float(np.dot(r.cost, r.cost)) for r in rows if r.penalty))
     rhs_scale = 1.0 + max(float(np.max(np.abs(f))) for r in rows for f in r.rhs()[:2])
     count = sum(len(s) for r in rows for s in r.s)
+    best, jammed = (math.inf, h, {}), False  # (merit, h, info) of the best iterate so far
     for step in range(max_steps + 1):
         ys = [r.band(h) for r in rows]
         rp = [[g + s - f for g, s, f in zip(r.lhs(y), r.s, r.rhs())] for r, y in zip(rows, ys)]
@@ -236,10 +288,12 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
         info = {"objective": objective, "steps": step, "gap": gap, "primal": primal, "dual": dual}
         if not np.isfinite([gap, primal, dual]).all() or not np.isfinite(h).all():
             break
-        if (gap <= tolerance * max(1.0, abs(objective)) and primal <= tolerance * rhs_scale
-                and dual <= tolerance * cost_scale):
+        merit = max(gap / max(1.0, abs(objective)), primal / rhs_scale, dual / cost_scale) / tolerance
+        if merit <= 1.0:
             return h, info
-        if step == max_steps:
+        if merit < best[0]:
+            best = (merit, h.copy(), info)
+        if step == max_steps or jammed:
             break
         mu = gap / count
         # Eliminate v row by row: D = l / s per row; kappa, delta and omega per term row (module doc).
@@ -299,11 +353,14 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
         dh, cor = direction([[s * l + x * y - sigma * mu for s, l, x, y in zip(r.s, r.l, dsl, dl)]
                              for r, (_, dl, dsl) in zip(rows, aff)])
         alpha_p, alpha_d = (min(1.0, STEP_FRACTION * a) for a in steps(cor))
+        jammed = max(alpha_p, alpha_d) < JAMMED
         h = h + alpha_p * dh
         for r, (dv, dl, dsl) in zip(rows, cor):
             if dv is not None:
                 r.v = r.v + alpha_p * dv
             r.s = [s + alpha_p * x for s, x in zip(r.s, dsl)]
             r.l = [l + alpha_d * y for l, y in zip(r.l, dl)]
+    if best[0] <= LOOSE:
+        return best[1], {**best[2], "loose": True}
     raise RuntimeError(f"banded LP: no convergence after {info['steps']} steps (gap {info['gap']:.3g}, primal residual "
                        f"{info['primal']:.3g}, dual residual {info['dual']:.3g}); are the bounds feasible?")

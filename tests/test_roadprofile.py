@@ -284,3 +284,33 @@ def test_a_step_does_not_become_a_ramp():
     assert np.max(np.abs(np.diff(h) / np.diff(grid) - 0.03)) < 0.005
     grid, h, _ = profile(s, z)
     assert np.max(np.diff(h) / np.diff(grid)) > 0.06  # the ramp the step made before
+
+
+@pytest.mark.parametrize("name", ["riderman-itt-17km-course.gpx", "stuttgart-21km-power-hr.gpx",
+                                  "nice-couillole-stage-course.gpx"])
+def test_real_records_profile_with_any_options(name, monkeypatch):
+    """A route and two rides, without smoothing and without bounds too: every program converges, feasible.
+
+    Without smoothing the program is degenerate (the tie-break alone shapes the profile between samples);
+    an interior-point run can jam at the boundary there, and ends at its best iterate (`banded_lp.LOOSE`).
+    """
+    from pacing import banded_lp, read_course
+
+    from .conftest import shared_real
+
+    records = []
+    monkeypatch.setattr(roadprofile, "road_profile", lambda s, z, **kw: records.append((s, z)) or road_profile(s, z, **kw))
+    read_course(shared_real(name), segment_length_m=100)
+    monkeypatch.undo()
+    s, z = records[0]
+    solved = []
+    monkeypatch.setattr(banded_lp, "solve", lambda *a, _f=banded_lp.solve, **k: solved.append(_f(*a, **k)) or solved[-1])
+    for smooth, cap, curve in ((0.0, None, None), (0.0, 0.25, None), (0.0, 0.08, 3.0), (400.0, None, 20.0)):
+        grid, h, _ = road_profile(s, z, smooth_m=smooth, max_grade=cap, curve_m=curve)
+        g = np.diff(h) / np.diff(grid)
+        assert np.isfinite(h).all()
+        if cap:
+            assert np.max(np.abs(g)) <= cap + 1e-6
+        if curve:
+            assert np.max(np.abs(np.diff(g))) <= (grid[1] - grid[0]) / (100 * curve) + 1e-6
+    assert len(solved) == 8 and all(info["gap"] <= 1e-6 * max(1.0, abs(info["objective"])) for _, info in solved)
