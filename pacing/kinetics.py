@@ -537,3 +537,86 @@ class SegmentRide:
                     f_lo *= 0.5
                 side = 1
         return best[1], best[2]
+
+
+# ---- many windless segments at once: the NLP's one step, vectorised -----------
+def steady_roots(k, f, p) -> np.ndarray:
+    """`steady_root` of each element (k, p > 0) [m/s]."""
+    k, f, p = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (k, f, p)))
+    a, q = f / k, p / k
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        s = np.sqrt(np.abs(a) / 3.0)
+        c = q / (2.0 * s**3)
+        up = 2.0 * s * np.sinh(np.arcsinh(c) / 3.0)
+        down = 2.0 * s * np.where(c > 1.0, np.cosh(np.arccosh(np.maximum(c, 1.0)) / 3.0),
+                                  np.cos(np.arccos(np.clip(c, -1.0, 1.0)) / 3.0))
+        r = np.where(a > 0, up, np.where(a < 0, down, np.cbrt(q)))
+    done = np.zeros(r.shape, dtype=bool)
+    for _ in range(4):
+        slope = 3.0 * r * r + a
+        done |= slope <= 0.0
+        step = np.where(done, 0.0, ((r * r + a) * r - q) / np.where(done, 1.0, slope))
+        r = r - step
+        done |= np.abs(step) <= 1e-16 * r
+    return r
+
+
+def calm_steps(u0, d, m, k, work_rate, force) -> np.ndarray:
+    """`SegmentRide.step` (guess u0) of many windless segments at once: exit speeds [m/s], NaN where it is None.
+
+    The same safeguarded Newton iteration element by element, with the same
+    stopping rules, so each exit speed is the scalar one.
+    """
+    u0, d, m, k, wr, f = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u0, d, m, k, work_rate, force)))
+    base = -0.5 * m * u0 * u0 + d * (f + 0.5 * k * u0 * u0)
+    work = 2.0 * wr * d
+
+    def balance(u):
+        b = base + 0.5 * m * u * u + 0.5 * d * k * u * u
+        return b * (u0 + u) - work, (m * u + d * k * u) * (u0 + u) + b
+
+    moving = (u0 > 0.0) | (wr > 0.0)
+    bad = np.where(moving, balance(np.zeros_like(u0))[0] >= 0.0, base >= 0.0)
+    lo, hi = np.zeros_like(u0), np.maximum(u0, 1.0)
+    low = ~bad & (balance(hi)[0] <= 0.0)
+    while low.any():
+        lo, hi = np.where(low, hi, lo), np.where(low, 2.0 * hi, hi)
+        low &= balance(hi)[0] <= 0.0
+    u = np.where((u0 > 0.0) & (lo <= u0) & (u0 <= hi), u0, hi)
+    out = np.full(u0.shape, np.nan)
+    active = ~bad
+    for _ in range(200):
+        if not active.any():
+            break
+        value, slope = balance(u)
+        hi = np.where(active & (value > 0.0), u, hi)
+        lo = np.where(active & (value <= 0.0) & (u > 0.0), u, lo)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = u - value / slope
+        landed = active & (slope > 0.0) & (np.abs(value) <= 4e-16 * u * slope)
+        out[landed] = newton[landed]
+        active &= ~landed
+        new = np.where(slope > 0.0, newton, 0.5 * (lo + hi))
+        new = np.where((lo < new) & (new < hi), new, 0.5 * (lo + hi))
+        still = active & ((np.abs(new - u) <= 4e-16 * u) | (hi - lo <= 4e-16 * hi))
+        out[still] = new[still]
+        active &= ~still
+        u = np.where(active, new, u)
+    out[active] = u[active]
+    return out
+
+
+def calm_accurate_steps(u0, d, m, k, work_rate, force) -> np.ndarray:
+    """`SegmentRide.accurate_step` of many windless segments at once: NaN where it is None."""
+    u0, d, m, k, wr, f = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u0, d, m, k, work_rate, force)))
+    one = calm_steps(u0, d, m, k, wr, f)
+    with np.errstate(invalid="ignore"):
+        bad = np.isnan(one) | (u0 + one <= 0.0) | ((one < STANDSTILL_MS) & (wr <= 0.0))
+    r = np.full(u0.shape, np.nan)
+    up = wr > 0.0
+    r[up] = steady_roots(k[up], f[up], wr[up])
+    down = ~up & (f < 0.0)
+    r[down] = np.sqrt(-f[down] / k[down])
+    with np.errstate(invalid="ignore"):
+        passes = ~np.isnan(r) & ((u0 - r) * (one - r) < 0.0) & (np.abs(one - r) > STEP_OVERSHOOT * r)
+    return np.where(bad | passes, np.nan, one)

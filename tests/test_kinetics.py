@@ -225,3 +225,25 @@ def test_braking_to_a_speed_limit():
         u_in = model.start_speed_ms if i == 0 else end[i - 1]
         u1 = seg.ride(u_in, 0.0, f, exact=exact)[0]
         assert u1 == pytest.approx(10.0, rel=1e-9)
+
+
+def test_the_vectorised_step_is_the_scalar_one():
+    """calm_accurate_steps and steady_roots against SegmentRide.accurate_step and steady_root, element by element:
+    climbs, descents, coasting at 0 W, standing starts, walls the step cannot carry and steps that pass r."""
+    from pacing.kinetics import calm_accurate_steps, steady_root, steady_roots
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    u0 = np.where(rng.random(n) < 0.05, 0.0, rng.uniform(0.5, 25.0, n))
+    d, m, k = rng.uniform(1.0, 300.0, n), rng.uniform(60.0, 100.0, n), rng.uniform(0.1, 0.4, n)
+    wr = np.where(rng.random(n) < 0.1, 0.0, rng.uniform(0.0, 600.0, n))
+    f = rng.uniform(-60.0, 120.0, n)
+    vector = calm_accurate_steps(u0, d, m, k, wr, f)
+    scalar = np.array([np.nan if (x := SegmentRide(d[i], m[i], k[i]).accurate_step(u0[i], wr[i], f[i])) is None
+                       else x for i in range(n)])
+    np.testing.assert_array_equal(np.isnan(vector), np.isnan(scalar))
+    assert 0.05 * n < np.isnan(scalar).sum() < 0.5 * n  # both kinds are there
+    np.testing.assert_allclose(vector, scalar, rtol=1e-14, equal_nan=True)
+    up = wr > 0
+    np.testing.assert_allclose(steady_roots(k[up], f[up], wr[up]),
+                               [steady_root(k[i], f[i], wr[i]) for i in np.flatnonzero(up)], rtol=1e-15)

@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..course import Course
-from ..kinetics import SegmentRide, Standstill
+from ..kinetics import SegmentRide, Standstill, calm_accurate_steps
 from ..result import Result
 
 #: The share of the replay tolerance the defects left after a round may use.
@@ -183,26 +183,37 @@ def local_defects(inputs, rider, model, plan: dict) -> tuple[np.ndarray, np.ndar
     Returns the time defect [s] and the exit speed defect [m/s].  Where
     the exit speed would pass the next point's limit the exact ride brakes
     to it (as `simulate` does); a segment the rider cannot finish at its
-    power gets +inf for both.
+    power gets +inf for both.  Without wind and `exact_ride`, the NLP's
+    one step of every segment is taken at once (`kinetics.calm_accurate_steps`,
+    the scalar step's numbers), and only the segments where it is not the
+    ride, or brakes, go one by one.
     """
     eta = float(model.efficiency)
-    out = np.empty(len(inputs["distance_m"]))
-    speed = np.empty(len(out))
-    entry, power, t_nlp = plan["entry_speed_ms"], plan["power_w"], plan["time_s"]
-    limit = inputs["vmax_point_ms"]
-    for i in range(len(out)):
+    n = len(inputs["distance_m"])
+    entry, power, t_nlp = (np.asarray(plan[k], dtype=float) for k in ("entry_speed_ms", "power_w", "time_s"))
+    limit = np.asarray(inputs["vmax_point_ms"], dtype=float)
+    work_rate = eta * np.maximum(power, 0.0)
+    u1, t = np.full(n, np.nan), np.full(n, np.nan)
+    alone = np.ones(n, dtype=bool)
+    if not model.exact_ride and not model.has_wind:
+        d = np.asarray(inputs["distance_m"], dtype=float)
+        one = calm_accurate_steps(entry, d, rider.mass_kg + model.wheel_inertia_kg,
+                                  0.5 * rider.cda_m2 * np.asarray(inputs["rho_kg_m3"], dtype=float), work_rate,
+                                  rider.mass_kg * rider.g_ms2 * (rider.crr + np.asarray(inputs["grade"], dtype=float)))
+        with np.errstate(invalid="ignore"):
+            fast = np.isfinite(one) & (one <= limit[1:n + 1])
+        u1[fast], t[fast] = one[fast], 2.0 * d[fast] / (entry[fast] + one[fast])
+        alone = ~fast
+    for i in np.flatnonzero(alone):
         seg, force = _segment(inputs, rider, model, i)
-        work_rate = eta * max(float(power[i]), 0.0)
         try:
-            u1, t = seg.ride(float(entry[i]), work_rate, force, exact=model.exact_ride)
-            if u1 > limit[i + 1]:
-                u1, t = float(limit[i + 1]), seg.brake_to(float(entry[i]), work_rate, force, float(limit[i + 1]),
-                                                          exact=model.exact_ride)[1]
+            u1[i], t[i] = seg.ride(float(entry[i]), float(work_rate[i]), force, exact=model.exact_ride)
+            if u1[i] > limit[i + 1]:
+                u1[i], t[i] = float(limit[i + 1]), seg.brake_to(float(entry[i]), float(work_rate[i]), force,
+                                                                float(limit[i + 1]), exact=model.exact_ride)[1]
         except Standstill:
-            u1 = t = np.inf
-        out[i] = t_nlp[i] - t
-        speed[i] = plan["end_speed_ms"][i] - u1
-    return out, speed
+            u1[i] = t[i] = np.inf
+    return t_nlp - t, np.asarray(plan["end_speed_ms"], dtype=float) - u1
 
 
 def exertion_weights(plan: dict, rider, model) -> np.ndarray:
