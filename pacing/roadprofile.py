@@ -69,12 +69,15 @@ alone would follow a step that persists: it is a level change, and the
 profile has to climb it somewhere.  A stretch of many such changes is not
 a step but noise (multipath in a gorge), and is left to the reweighting.
 
-The program is solved over the whole course at once by an interior-point
-method whose every step is one banded Cholesky factorisation
-(`pacing.banded_lp`), so the work and the memory grow linearly with the
-length, and the profile is the optimum of the whole course (no blocks, no
-seams).  Where the optimum is not unique, it is the centre of the optimal
-set, not one of its corners.
+The program is solved by an interior-point method whose every step is one
+banded Cholesky factorisation (`pacing.banded_lp`), so its work and memory
+grow linearly with the length.  A course up to `BLOCK_M` (500 km) and
+`BLOCK_SAMPLES` is one program, and the profile the optimum of the whole
+course.  A longer or denser one is solved in blocks of that size with
+`OVERLAP_M` of look-ahead, each block
+starting from the height and grade where the one before ended, so that the
+memory stays that of one block.  Where the optimum is not unique, the
+profile is the centre of the optimal set, not one of its corners.
 
 References
 ----------
@@ -101,9 +104,17 @@ from .errors import InputError
 TIE_BREAK = 1.0 / (8.0 * math.pi)
 #: Spacing of the profile's grid [m].
 STEP_M = 10.0
+#: Length of one program [m], its most samples, and its look-ahead into the next [m]: a course up to 500 km (or
+#: 200,000 samples, 55 h at 1 Hz) is one program; beyond, the memory stays that of one block (about 1 kB a grid node
+#: and 400 bytes a sample).
+BLOCK_M = 500_000.0
+BLOCK_SAMPLES = 200_000
+OVERLAP_M = 2_000.0
+#: How closely a block keeps the first two heights the one before left it [m].
+FIXED_M = 1e-6
 #: A stretch this long without an elevation is a gap [m]: each side is profiled apart, and the gap is the straight
-#: line between them (the program alone would only ask for few grade breaks there, which many profiles have).
-GAP_M = 1000.0
+#: line between them (a block's program, which only sees its look-ahead, would carry the last grade on into it).
+GAP_M = OVERLAP_M / 2
 #: Grades beyond this need evidence [-]: the upper end of the design standards for public roads.
 STEEP_GRADE = 0.15
 #: What a grade beyond `STEEP_GRADE` costs [m of misfit per m of road and unit of grade].
@@ -311,13 +322,39 @@ def noise_scale(grid, h, s, z) -> np.ndarray:
 
 
 def _profile(grid, s, z, w, *, smooth_m, max_grade, curve_m, steep):
-    """The linear program over the whole `grid` (module doc), by `pacing.banded_lp`: heights relative to the
-    median sample, grade and curve rows as height differences over one and two grid steps [m]."""
+    """The linear program over `grid` (module doc), one program per `BLOCK_M` of road."""
+    m = len(grid) - 1
+    dx = (grid[-1] - grid[0]) / m
+    lam = trend_weight(smooth_m) if smooth_m else TIE_BREAK  # without any, a stretch without data has no unique height
+    block = max(int(round(BLOCK_M / dx)), 50)
+    ahead = max(int(round(OVERLAP_M / dx)), 20)
+    h = np.empty(m + 1)
+    start = 0  # first node of this block's kept part; the nodes start and start + 1 are fixed after the first block
+    while True:
+        size = block
+        first = int(np.searchsorted(s, grid[start]))
+        if first + BLOCK_SAMPLES < len(s):  # a dense record: a block of `BLOCK_SAMPLES`, look-ahead included
+            size = min(block, max(int((s[first + BLOCK_SAMPLES] - grid[0]) / dx) - start - ahead, 50))
+        stop = min(m, start + size + ahead)
+        keep = m if stop == m else start + size
+        inside = (s >= grid[start]) & (s <= grid[stop])
+        fixed = None if start == 0 else (h[start], h[start + 1])
+        h[start:stop + 1] = _solve_block(grid[start:stop + 1], s[inside], z[inside], w[inside], lam, max_grade,
+                                         curve_m, steep, fixed)
+        if keep == m:
+            return grid, h
+        start = keep
+
+
+def _solve_block(grid, s, z, w, lam, max_grade, curve_m, steep, fixed):
+    """One program by `pacing.banded_lp`: heights relative to the median sample, grade and curve rows as height
+    differences over one and two grid steps [m]; `fixed`: the first two heights (to `FIXED_M`)."""
     from . import banded_lp
 
     nodes = len(grid)
     dx = (grid[-1] - grid[0]) / (nodes - 1)
-    lam = trend_weight(smooth_m) if smooth_m else TIE_BREAK  # without any, a stretch without data has no unique height
+    if len(s) == 0:  # no elevation in this stretch: carry on straight from where the profile is
+        return fixed[0] + (fixed[1] - fixed[0]) * np.arange(nodes)
     base = float(np.median(z))
     first, second = banded_lp.difference(nodes, 1), banded_lp.difference(nodes, 2)
     flat1, flat2 = np.zeros(nodes - 1), np.zeros(nodes - 2)
@@ -330,5 +367,13 @@ def _profile(grid, s, z, w, *, smooth_m, max_grade, curve_m, steep):
         bounds.append(banded_lp.Bound(first, flat1, np.full(nodes - 1, max_grade * dx)))
     if curve_m:
         bounds.append(banded_lp.Bound(second, flat2, np.full(nodes - 2, dx * dx / (100.0 * curve_m))))
-    h, _ = banded_lp.solve(nodes, penalties, bounds, start=np.interp(grid, s, z) - base)
-    return grid, h + base
+    start = np.interp(grid, s, z) - base
+    if fixed is not None:
+        bounds.append(banded_lp.Bound(banded_lp.Band(np.arange(2), np.ones((2, 1))), np.array(fixed) - base,
+                                      np.full(2, FIXED_M)))
+        start[:2] = np.array(fixed) - base
+    h, _ = banded_lp.solve(nodes, penalties, bounds, start=start)
+    h += base
+    if fixed is not None:
+        h[:2] = fixed
+    return h

@@ -141,6 +141,29 @@ def test_noisy_stretches_weigh_less():
     assert np.sqrt(np.mean(err_u ** 2)) > 3 * np.sqrt(np.mean(err ** 2))
 
 
+@pytest.mark.parametrize("block_m, block_samples", [(3000.0, 10 ** 9), (1e9, 250)])
+def test_blocks_have_no_seams(block_m, block_samples, monkeypatch):
+    """A course longer (3 km blocks) or denser (250 samples a block) than a block, with 1 km of look-ahead,
+    against the one program of the whole."""
+    rng = np.random.default_rng(9)
+    s = np.arange(0.0, 12_000.0, 10.0)
+    z = road(s, [0.04, -0.02, 0.05], [4000.0, 8000.0]) + rng.normal(0.0, 0.5, len(s))
+    monkeypatch.setattr(roadprofile, "BLOCK_M", block_m)
+    monkeypatch.setattr(roadprofile, "BLOCK_SAMPLES", block_samples)
+    monkeypatch.setattr(roadprofile, "OVERLAP_M", 1000.0)
+    calls = []
+    monkeypatch.setattr(roadprofile, "_solve_block", lambda *a, _f=roadprofile._solve_block: calls.append(1) or _f(*a))
+    grid, h, _ = profile(s, z, adaptive=False)
+    assert len(calls) >= 4
+    monkeypatch.setattr(roadprofile, "BLOCK_M", 1e9)
+    monkeypatch.setattr(roadprofile, "BLOCK_SAMPLES", 10 ** 9)
+    grid1, h1, _ = profile(s, z, adaptive=False)
+    # the blocks see 1 km ahead; what lies beyond can only move the profile by a little
+    assert np.max(np.abs(h - h1)) < 0.2
+    g = np.diff(h) / np.diff(grid)
+    assert np.max(np.abs(np.diff(g))) <= (grid[1] - grid[0]) / 300 + 1e-9  # the curve bound holds across seams
+
+
 def _highs_profile(grid, s, z, w, lam, cap, bend, steep):
     """The same linear program written out for HiGHS (scipy.optimize.linprog): the oracle of the interior point."""
     import scipy.sparse as sp
