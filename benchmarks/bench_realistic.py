@@ -43,10 +43,19 @@ RIDER_COMMAND = ["pacing", "solve", "../shared/tracks/real/ventoux-bedoin-nesque
 
 
 def whole_command(repeats: int = 3):
+    """`COMMAND` in fresh processes, best of `repeats`, with byte-compiled modules as after an installation.
+
+    Python writes them on a first run unless ``PYTHONDONTWRITEBYTECODE`` is
+    set (as on some CI machines): it is lifted for the command, so that the
+    timed runs import compiled modules instead of compiling ``pacing``.
+    """
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     best, out = None, None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        run = subprocess.run([sys.executable, "-m", *COMMAND], cwd=ROOT, capture_output=True, text=True)
+        run = subprocess.run([sys.executable, "-m", *COMMAND], cwd=ROOT, capture_output=True, text=True, env=env)
         seconds = time.perf_counter() - t0
         if run.returncode != 0:
             raise SystemExit(f"{' '.join(COMMAND)} failed: {run.stderr.strip()}")
@@ -104,7 +113,8 @@ def main() -> int:
     seconds, summary = whole_command()
     read_s, solve_s, result = library_parts(rider)
     lines += ["### The Ventoux ride at 100 m, realistic physics with CP3", "",
-              f"`{' '.join(COMMAND)}`: **{seconds:.2f} s** the whole command (best of 3; target < 2 s: "
+              f"`{' '.join(COMMAND)}`: **{seconds:.2f} s** the whole command (best of 3, modules byte-compiled; "
+              f"target < 2 s: "
               f"{'met' if seconds < 2 else 'NOT met'}), certified_global {summary['certified_global']}, "
               f"{summary['total_time_s']:.1f} s, {summary['iterations']} IPOPT iterations, "
               f"{summary['segments']} segments after refinement (1,989 before).  In the library: reading and "
