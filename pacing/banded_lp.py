@@ -7,7 +7,7 @@ The road profile (`pacing.roadprofile`) is the minimiser over heights h of
 with B and C banded (each row touches a few neighbouring heights: an
 interpolation between two grid nodes, a first or a second difference).
 Written as a linear program in epigraph form, one auxiliary variable
-v_k >= |(B h)_k - a_k| - e_k (and v_k >= 0 where e_k > 0) per penalty
+v_k >= |(B h)_k - a_k| - e_k (and v_k >= 0 where an excess is given) per penalty
 row, it is solved here by Mehrotra's primal-dual interior-point method
 [1]_ from an infeasible start.  The auxiliary variables enter the Newton
 system of each step through their own rows only, so they are eliminated
@@ -204,7 +204,7 @@ def _factor(ab: np.ndarray):
         raw = lambda b: dgbtrs(lu, u, u, b[:, None], pivots)[0][:, 0]  # noqa: E731
 
     def solve(b):
-        """`raw`, and up to `REFINEMENTS` steps of iterative refinement while they lower the residual."""
+        """`raw`, and up to `REFINEMENTS` steps of iterative refinement while each halves the residual."""
         x = raw(b)
         r = b - _band_times(ab, x)
         size = float(np.linalg.norm(r))
@@ -230,10 +230,30 @@ def _band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def _longest(values, steps) -> float:
-    """The largest step in [0, 1] that keeps every value (all positive) positive."""
+    """The largest step (inf where none is in the way) that keeps every value (all positive) non-negative."""
     # v + a dv >= 0 while a (-dv / v) <= 1; fmax passes over 0 / 0 (a value at 0 that does not move)
     worst = max(float(np.fmax.reduce(-dv / v)) for v, dv in zip(values, steps))
-    return 1.0 if worst <= 1.0 else 1.0 / worst
+    return math.inf if worst <= 0.0 else 1.0 / worst
+
+
+def _nonempty(terms, kind):
+    """The terms with their rows of zero cost dropped (they do not change the optimum) and empty terms left out."""
+    out = []
+    for term in terms:
+        if isinstance(term, Penalty):
+            cost = np.broadcast_to(np.asarray(term.cost, dtype=float), np.shape(term.target))
+            if not np.all(np.isfinite(cost)) or (cost < 0).any():
+                raise ValueError(f"banded LP: a {kind} cost is negative or not finite")
+            keep = cost > 0
+            if not keep.all():
+                excess = None if term.excess is None else np.broadcast_to(term.excess, keep.shape)[keep]
+                term = Penalty(Band(term.band.start[keep], term.band.coef[keep]), np.asarray(term.target)[keep],
+                               cost[keep], excess)
+        elif not np.all(np.asarray(term.limit) > 0):
+            raise ValueError("banded LP: a bound's limit is not positive (an equality has no interior)")
+        if len(term.target):
+            out.append(term)
+    return out
 
 
 def solve(size: int, penalties, bounds=(), *, start=None, tolerance: float = TOLERANCE,
@@ -255,13 +275,16 @@ def solve(size: int, penalties, bounds=(), *, start=None, tolerance: float = TOL
         The minimiser.
     info : dict
         ``objective``, ``steps``, ``gap`` (the duality gap), ``primal`` (the largest primal residual) and
-        ``dual`` (the 2-norm of the dual residual); ``loose`` where a jammed run (steps shorter than
-        `JAMMED`) or one out of steps ended at its best iterate, within `LOOSE` times the tolerance.
+        ``dual`` (the 2-norm of the dual residual); ``loose`` where a run that jammed (steps shorter
+        than `JAMMED`), ran out of steps, met a singular system or values that are not finite ended at
+        its best iterate, within `LOOSE` times the tolerance.
 
     Raises
     ------
     RuntimeError
         No iterate within `LOOSE` times the tolerance, or a diverging run (the bounds may be infeasible).
+    ValueError
+        A cost that is negative or not finite, or a limit that is not positive.
     """
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # a diverging run ends in the check below
@@ -270,7 +293,10 @@ def solve(size: int, penalties, bounds=(), *, start=None, tolerance: float = TOL
 
 def _solve(size, penalties, bounds, start, tolerance, max_steps):
     h = np.zeros(size) if start is None else np.array(start, dtype=float)
-    rows = [_Rows(t, h, 1.0) for t in [*penalties, *bounds]]
+    terms = _nonempty(penalties, "penalty") + _nonempty(bounds, "bound")
+    if not terms:
+        return h, {"objective": 0.0, "steps": 0, "gap": 0.0, "primal": 0.0, "dual": 0.0}
+    rows = [_Rows(t, h, 1.0) for t in terms]
     width = max(r.band.width for r in rows)
     cost_scale = 1.0 + math.sqrt(sum(float(np.dot(r.cost, r.cost)) for r in rows if r.penalty))
     rhs_scale = 1.0 + max(float(np.max(np.abs(f))) for r in rows for f in r.rhs()[:2])
@@ -310,7 +336,10 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
             else:
                 parts.append(None)
                 r.band.add_gram(ab, d[0] + d[1])
-        solve_h = _factor(ab)
+        try:
+            solve_h = _factor(ab)
+        except RuntimeError:  # singular even for band LU: the best iterate, if it is good enough
+            break
 
         def direction(rc):
             """The Newton direction (dh, and per term dv, dl, ds) for complementarity residuals `rc`."""
@@ -346,13 +375,15 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
 
         # Predictor (affine scaling), then Mehrotra's centring and second-order corrector.
         _, aff = direction([[s * l for s, l in zip(r.s, r.l)] for r in rows])
-        alpha_p, alpha_d = steps(aff)
+        alpha_p, alpha_d = (min(1.0, a) for a in steps(aff))
         mu_aff = sum(float(np.dot(s + alpha_p * x, l + alpha_d * y))
                      for r, (_, dl, dsl) in zip(rows, aff) for s, l, x, y in zip(r.s, r.l, dsl, dl)) / count
         sigma = (mu_aff / mu) ** 3
         dh, cor = direction([[s * l + x * y - sigma * mu for s, l, x, y in zip(r.s, r.l, dsl, dl)]
                              for r, (_, dl, dsl) in zip(rows, aff)])
-        alpha_p, alpha_d = (min(1.0, STEP_FRACTION * a) for a in steps(cor))
+        # a fraction of the step to the boundary, never a full step: on these degenerate programs a full step can
+        # bring slacks so near zero that the next run of steps jams
+        alpha_p, alpha_d = (STEP_FRACTION * min(1.0, a) for a in steps(cor))
         jammed = max(alpha_p, alpha_d) < JAMMED
         h = h + alpha_p * dh
         for r, (dv, dl, dsl) in zip(rows, cor):

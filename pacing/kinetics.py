@@ -550,7 +550,7 @@ def steady_roots(k, f, p) -> np.ndarray:
         up = 2.0 * s * np.sinh(np.arcsinh(c) / 3.0)
         down = 2.0 * s * np.where(c > 1.0, np.cosh(np.arccosh(np.maximum(c, 1.0)) / 3.0),
                                   np.cos(np.arccos(np.clip(c, -1.0, 1.0)) / 3.0))
-        r = np.where(a > 0, up, np.where(a < 0, down, np.cbrt(q)))
+        r = np.where(a > 0, up, np.where(a < 0, down, np.power(q, 1.0 / 3.0)))
     done = np.zeros(r.shape, dtype=bool)
     for _ in range(4):
         slope = 3.0 * r * r + a
@@ -565,15 +565,15 @@ def calm_steps(u0, d, m, k, work_rate, force) -> np.ndarray:
     """`SegmentRide.step` (guess u0) of many windless segments at once: exit speeds [m/s], NaN where it is None.
 
     The same safeguarded Newton iteration element by element, with the same
-    stopping rules, so each exit speed is the scalar one.
+    stopping rules and the same floating-point operations, so each exit speed is the scalar one, bit for bit.
     """
     u0, d, m, k, wr, f = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (u0, d, m, k, work_rate, force)))
-    base = -0.5 * m * u0 * u0 + d * (f + 0.5 * k * u0 * u0)
+    base = -0.5 * m * u0 * u0 + d * (f + 0.5 * (k * u0 * u0))  # the scalar's association, bit for bit
     work = 2.0 * wr * d
 
     def balance(u):
-        b = base + 0.5 * m * u * u + 0.5 * d * k * u * u
-        return b * (u0 + u) - work, (m * u + d * k * u) * (u0 + u) + b
+        b = base + 0.5 * m * u * u + 0.5 * d * (k * u * u)
+        return b * (u0 + u) - work, (m * u + 0.5 * d * (2.0 * k * u)) * (u0 + u) + b
 
     moving = (u0 > 0.0) | (wr > 0.0)
     bad = np.where(moving, balance(np.zeros_like(u0))[0] >= 0.0, base >= 0.0)

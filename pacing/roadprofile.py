@@ -225,8 +225,9 @@ def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m:
     z_m : array_like
         Recorded elevation of each sample [m]; NaN where missing.
     smooth_m : float
-        Undulations shorter than this are taken out [m] (0: no penalty on
-        grade breaks; the bounds alone shape the profile).
+        Undulations shorter than this are taken out [m] (0: only the
+        tie-break `TIE_BREAK`, which takes out none the grid can hold; the
+        bounds and the samples shape the profile).
     max_grade : float or None
         Largest grade of the profile [-] (None or 0: unbounded).
     curve_m : float or None
@@ -253,7 +254,7 @@ def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m:
     Raises
     ------
     InputError
-        No sample with an elevation.
+        No sample with an elevation, or a program that does not converge.
     """
     s = np.asarray(s_m, dtype=float)
     z = np.asarray(z_m, dtype=float)
@@ -271,15 +272,19 @@ def road_profile(s_m, z_m, *, smooth_m: float, max_grade: float | None, curve_m:
                                    else np.asarray(weights, dtype=float)[known], gaps, options)
     w = sample_weights(s) if weights is None else np.asarray(weights, dtype=float)
     info = {"noise_m": np.full(m + 1, np.nan), "down_weighted": 0.0}
-    if adaptive:
-        sigma = noise_scale(grid, detector_profile(grid, s[known], z[known], w[known]), s[known], z[known])
-        factor = np.minimum(1.0, (NOISE_FLOOR_M / np.interp(s[known], grid, sigma)) ** 2)
-        w = w.copy()
-        w[known] *= factor
-        info = {"noise_m": sigma, "down_weighted": float(np.mean(factor < 0.99))}
-    steep = (steep_grade, steep_cost_m) if steep_grade else None
-    _, h = _profile(grid, s[known], z[known], w[known], smooth_m=smooth_m, max_grade=max_grade, curve_m=curve_m,
-                    steep=steep)
+    try:
+        if adaptive:
+            sigma = noise_scale(grid, detector_profile(grid, s[known], z[known], w[known]), s[known], z[known])
+            factor = np.minimum(1.0, (NOISE_FLOOR_M / np.interp(s[known], grid, sigma)) ** 2)
+            w = w.copy()
+            w[known] *= factor
+            info = {"noise_m": sigma, "down_weighted": float(np.mean(factor < 0.99))}
+        steep = (steep_grade, steep_cost_m) if steep_grade else None
+        _, h = _profile(grid, s[known], z[known], w[known], smooth_m=smooth_m, max_grade=max_grade,
+                        curve_m=curve_m, steep=steep)
+    except RuntimeError as exc:  # not seen on any record; savgol is the cleaning without a program
+        raise InputError(f"{name}: the road profile's linear program failed ({exc}); --elevation savgol cleans "
+                         "without it") from None
     return grid, h, info
 
 
@@ -322,7 +327,7 @@ def noise_scale(grid, h, s, z) -> np.ndarray:
 
 
 def _profile(grid, s, z, w, *, smooth_m, max_grade, curve_m, steep):
-    """The linear program over `grid` (module doc), one program per `BLOCK_M` of road."""
+    """The linear program over `grid` (module doc), one program per `BLOCK_M` of road or `BLOCK_SAMPLES`."""
     m = len(grid) - 1
     dx = (grid[-1] - grid[0]) / m
     lam = trend_weight(smooth_m) if smooth_m else TIE_BREAK  # without any, a stretch without data has no unique height
@@ -339,6 +344,8 @@ def _profile(grid, s, z, w, *, smooth_m, max_grade, curve_m, steep):
         keep = m if stop == m else start + size
         inside = (s >= grid[start]) & (s <= grid[stop])
         fixed = None if start == 0 else (h[start], h[start + 1])
+        if fixed is None and not inside.any():  # no elevation at the start: level at the first one's height
+            fixed = (float(z[0]), float(z[0]))
         h[start:stop + 1] = _solve_block(grid[start:stop + 1], s[inside], z[inside], w[inside], lam, max_grade,
                                          curve_m, steep, fixed)
         if keep == m:

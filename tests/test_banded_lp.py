@@ -102,3 +102,24 @@ def test_infeasible_bounds_are_an_error():
               bl.Bound(pin, np.array([0.0, 100.0]), np.full(2, 0.1))]
     with pytest.raises(RuntimeError, match="no convergence"):
         bl.solve(size, [bl.Penalty(d1, np.zeros(size - 1), np.ones(size - 1))], bounds, max_steps=60)
+
+
+def test_empty_and_free_rows_change_nothing():
+    """Rows of zero cost and terms without rows are left out; a cost below zero is an error."""
+    size = 6
+    rng = np.random.default_rng(4)
+    z = rng.normal(size=size)
+    pin = bl.interpolation(0.0, 1.0, size, np.arange(size, dtype=float))
+    d2 = bl.difference(size, 2)
+    cost = np.ones(size)
+    h, _ = bl.solve(size, [bl.Penalty(pin, z, cost), bl.Penalty(d2, np.zeros(size - 2), np.full(size - 2, 0.1))])
+    cost0 = np.r_[cost, 0.0]
+    pin0 = bl.interpolation(0.0, 1.0, size, np.r_[np.arange(size, dtype=float), 2.5])
+    empty = bl.Penalty(bl.difference(2, 2), np.zeros(0), np.zeros(0))
+    h0, _ = bl.solve(size, [bl.Penalty(pin0, np.r_[z, 50.0], cost0), empty,
+                            bl.Penalty(d2, np.zeros(size - 2), np.full(size - 2, 0.1))])
+    np.testing.assert_allclose(h0, h, atol=1e-6)
+    with pytest.raises(ValueError, match="negative"):
+        bl.solve(size, [bl.Penalty(pin, z, -cost)])
+    with pytest.raises(ValueError, match="not positive"):
+        bl.solve(size, [bl.Penalty(pin, z, cost)], [bl.Bound(d2, np.zeros(size - 2), np.zeros(size - 2))])

@@ -243,7 +243,8 @@ def test_the_vectorised_step_is_the_scalar_one():
                        else x for i in range(n)])
     np.testing.assert_array_equal(np.isnan(vector), np.isnan(scalar))
     assert 0.05 * n < np.isnan(scalar).sum() < 0.5 * n  # both kinds are there
-    np.testing.assert_allclose(vector, scalar, rtol=1e-14, equal_nan=True)
+    np.testing.assert_array_equal(vector, scalar)  # bit for bit: a last digit could flip a test on the exit speed
     up = wr > 0
-    np.testing.assert_allclose(steady_roots(k[up], f[up], wr[up]),
-                               [steady_root(k[i], f[i], wr[i]) for i in np.flatnonzero(up)], rtol=1e-15)
+    f[np.flatnonzero(up)[:50]] = 0.0  # the cube root where f = 0
+    np.testing.assert_array_equal(steady_roots(k[up], f[up], wr[up]),
+                                  [steady_root(k[i], f[i], wr[i]) for i in np.flatnonzero(up)])

@@ -201,6 +201,13 @@ def test_the_bracketed_root_is_brents(f, lo, hi):
     assert len(calls) < 90  # at worst two evaluations halve the bracket
 
 
+def test_the_bracketed_root_refuses_what_it_cannot_do():
+    with pytest.raises(ValueError, match="no sign change"):
+        constant.bracketed_root(lambda x: 1e-200 * (x + 2.0), 0.0, 1.0, xtol=1e-12)  # the product would underflow
+    with pytest.raises(ValueError, match="xtol must be positive"):
+        constant.bracketed_root(lambda x: x * x - 2.0, 0.0, 2.0, xtol=0.0, rtol=0.0)  # would never end
+
+
 def test_the_best_constant_power_exhausts_the_rider():
     course, rider = read_course(PROXY), get_preset("ecmi2009")
     p = constant.best_power(course, rider, xtol_w=1e-8)

@@ -337,3 +337,24 @@ def test_real_records_profile_with_any_options(name, monkeypatch):
         if curve:
             assert np.max(np.abs(np.diff(g))) <= (grid[1] - grid[0]) / (100 * curve) + 1e-6
     assert len(solved) == 8 and all(info["gap"] <= 1e-6 * max(1.0, abs(info["objective"])) for _, info in solved)
+
+
+def test_a_first_block_without_elevations_is_level(monkeypatch):
+    """Elevations only from 3.5 km on, blocks of 1 km: the stretch before is level at the first height."""
+    monkeypatch.setattr(roadprofile, "BLOCK_M", 1000.0)
+    monkeypatch.setattr(roadprofile, "OVERLAP_M", 1000.0)
+    s = np.arange(0.0, 5000.0, 10.0)
+    z = np.where(s < 3500, np.nan, 100 + 0.02 * s)
+    grid, h, _ = road_profile(s, z, smooth_m=100, max_grade=0.25, curve_m=3, adaptive=False)
+    assert np.all(h[grid < 2000] == 170.0) and abs(np.interp(4500.0, grid, h) - 190.0) < 0.5
+
+
+def test_a_program_that_fails_is_a_one_line_input_error(monkeypatch):
+    from pacing import banded_lp
+
+    def fail(*a, **k):
+        raise RuntimeError("banded LP: no convergence after 200 steps")
+
+    monkeypatch.setattr(banded_lp, "solve", fail)
+    with pytest.raises(InputError, match=r"^ride.gpx: the road profile's linear program failed .*--elevation savgol"):
+        road_profile(np.arange(0.0, 500.0, 10.0), np.zeros(50), smooth_m=100, max_grade=0.25, curve_m=3, name="ride.gpx")

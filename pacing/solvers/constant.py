@@ -29,7 +29,7 @@ def best_power(course, rider, *, model=None, xtol_w: float = 1e-10) -> float:
     return bracketed_root(f, rider.cp_w, hi, xtol=xtol_w, rtol=1e-14)
 
 
-def bracketed_root(f, lo: float, hi: float, *, xtol: float, rtol: float = 4 * EPS) -> float:
+def bracketed_root(f, lo: float, hi: float, *, xtol: float, rtol: float = 4 * EPS, max_evals: int = 500) -> float:
     """A root of `f` between `lo` and `hi`, where it changes sign, to ``xtol + rtol |x|``: Brent's method [1]_.
 
     Inverse quadratic interpolation or the secant where it makes progress,
@@ -41,15 +41,17 @@ def bracketed_root(f, lo: float, hi: float, *, xtol: float, rtol: float = 4 * EP
     .. [1] R. P. Brent, "Algorithms for Minimization without Derivatives",
        Prentice-Hall, 1973, chapter 4.
     """
+    if not (xtol > 0 and rtol >= 4 * EPS):
+        raise ValueError(f"xtol must be positive and rtol at least 4 eps, got {xtol}, {rtol}")
     a, b = float(lo), float(hi)
     fa, fb = f(a), f(b)
     if fa == 0:
         return a
-    if fa * fb > 0:
+    if fb != 0 and (fa > 0) == (fb > 0):
         raise ValueError(f"no sign change of f between {lo} and {hi}")
     c, fc = a, fa  # b is the best estimate, c the point across the root from it, a the previous b
     d = e = b - a
-    while True:
+    for _ in range(max_evals):
         if (fb > 0) == (fc > 0):
             c, fc = a, fa
             d = e = b - a
@@ -80,6 +82,7 @@ def bracketed_root(f, lo: float, hi: float, *, xtol: float, rtol: float = 4 * EP
         a, fa = b, fb
         b += d if abs(d) > tol else math.copysign(tol, m)
         fb = f(b)
+    raise RuntimeError(f"no root to {xtol:g} + {rtol:g} |x| in {max_evals} evaluations")
 
 
 def solve(course, rider, options: ConstantOptions | dict | None = None, *, model=None, **values):
