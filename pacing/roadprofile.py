@@ -74,10 +74,10 @@ banded Cholesky factorisation (`pacing.banded_lp`), so its work and memory
 grow linearly with the length.  A course up to `BLOCK_M` (500 km) and
 `BLOCK_SAMPLES` is one program, and the profile the optimum of the whole
 course.  A longer or denser one is solved in blocks of that size with
-`OVERLAP_M` of look-ahead, each block
-starting from the height and grade where the one before ended, so that the
-memory stays that of one block.  Where the optimum is not unique, the
-profile is the centre of the optimal set, not one of its corners.
+`OVERLAP_M` of look-ahead, each block starting from the height and grade
+where the one before ended, so that the memory stays that of one block.
+Where the optimum is not unique, the profile is the centre of the optimal
+set, not one of its corners.
 
 References
 ----------
