@@ -22,8 +22,8 @@ with the default cleaning (a CSV resampled to 100 m segments), for the
 files whose course is within the limits of a course.  A file with more
 than `pacing.limits.MAX_POINTS` points is refused once that many are read:
 its row shows the memory of the refusal.  The table gives the peak above
-an idle ``import pacing`` too (the interpreter and numpy alone hold about
-150 MB, whatever the file).
+an idle ``import pacing`` too (the interpreter, numpy and the imports hold
+about 30 MB, whatever the file; the section says what it measured).
 
 Run: ``python benchmarks/bench_memory.py [--sizes 1,5,20,50,100,200] [--formats csv,gpx,tcx,fit] [--no-write]``
 (the full range takes about 20 minutes; the FIT reader, fitdecode, reads about 20,000 records a second).
