@@ -138,42 +138,59 @@ class Bound:
 
 class _Rows:
     """One term's rows in the epigraph form G x <= f: + (``B h - v <= target + excess``), - (``-B h - v <= excess -
-    target``) and, for a penalty with an excess, 0 (``-v <= 0``); a bound has no v.  Their slacks s, multipliers l
-    and, for a penalty, the auxiliary variables v."""
+    target``) and, for a penalty with an excess, 0 (``-v <= 0``); a bound has no v.
 
-    def __init__(self, term, h, scale):
+    Their slacks s and multipliers l live in the run's vectors of all rows, term after term and block after
+    block (`slices` of them), so that what is done row by row is one operation for every row; the auxiliary
+    variables v of a penalty are the term's own.
+    """
+
+    def __init__(self, term, offset: int):
         self.term, self.band = term, term.band
         self.penalty = isinstance(term, Penalty)
-        n = len(term.target)
+        self.n = n = len(term.target)
         self.floor = self.penalty and term.excess is not None
-        excess = np.asarray(term.excess, dtype=float) if self.floor else (0.0 if self.penalty else term.limit)
-        self.hi, self.lo = excess + term.target, excess - term.target  # right-hand sides of the rows + and -
+        self.blocks = 3 if self.floor else 2
+        self.slices = [slice(offset + k * n, offset + (k + 1) * n) for k in range(self.blocks)]
+        self.end = offset + self.blocks * n
+        self.excess = np.asarray(term.excess, dtype=float) if self.floor else (0.0 if self.penalty else term.limit)
+        hi, lo = self.excess + term.target, self.excess - term.target  # right-hand sides of the rows + and -
+        self.f = [np.broadcast_to(hi, (n,)), np.broadcast_to(lo, (n,))] + ([np.zeros(n)] if self.floor else [])
+        self.cost = np.broadcast_to(np.asarray(term.cost, dtype=float), (n,)) if self.penalty else None
+        self.v = np.zeros(n)
+
+    def start(self, h, scale, s, l) -> None:
+        """The starting point: v above the excess of B h by `scale`, slacks at least `scale` (into s and l)."""
         y = self.band(h)
         if self.penalty:
-            self.cost = np.broadcast_to(np.asarray(term.cost, dtype=float), (n,))
-            self.v = np.maximum(np.abs(y - term.target) - excess, 0.0) + scale
-            zero = 0.01 * self.cost if self.floor else None
-            self.l = [(self.cost - (zero if self.floor else 0.0)) / 2] * 2 + ([zero] if self.floor else [])
+            self.v = np.maximum(np.abs(y - self.term.target) - self.excess, 0.0) + scale
+            zero = 0.01 * self.cost if self.floor else 0.0
+            for k in range(2):
+                l[self.slices[k]] = (self.cost - zero) / 2
+            if self.floor:
+                l[self.slices[2]] = zero
         else:
-            self.v = np.zeros(n)
-            self.l = [np.full(n, 1e-3 * scale)] * 2
-        self.s = [np.maximum(f - g, scale) for f, g in zip(self.rhs(), self.lhs(y))]
-
-    def rhs(self):
-        return [self.hi, self.lo] + ([0.0] if self.floor else [])
+            for k in range(2):
+                l[self.slices[k]] = 1e-3 * scale
+        for k, g in enumerate(self.lhs(y)):
+            s[self.slices[k]] = np.maximum(self.f[k] - g, scale)
 
     def lhs(self, y):
-        """G x of each row."""
+        """G x of each block."""
         if not self.penalty:
             return [y, -y]
         return [y - self.v, -y - self.v] + ([-self.v] if self.floor else [])
 
+    def blocks_of(self, a):
+        """The views of this term's blocks in `a`, a vector of all rows."""
+        return [a[k] for k in self.slices]
+
     def objective(self) -> float:
         return float(np.dot(self.cost, self.v)) if self.penalty else 0.0
 
-    def dual_v(self):
+    def dual_v(self, l):
         """The dual residual of v: its cost less the multipliers of its rows (each row has -1 on v)."""
-        return self.cost - sum(self.l) if self.penalty else None
+        return self.cost - sum(self.blocks_of(l)) if self.penalty else None
 
 
 def _factor(ab: np.ndarray):
@@ -229,10 +246,10 @@ def _band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
     return y
 
 
-def _longest(values, steps) -> float:
+def _longest(values: np.ndarray, steps: np.ndarray) -> float:
     """The largest step (inf where none is in the way) that keeps every value (all positive) non-negative."""
     # v + a dv >= 0 while a (-dv / v) <= 1; fmax passes over 0 / 0 (a value at 0 that does not move)
-    worst = max(float(np.fmax.reduce(-dv / v)) for v, dv in zip(values, steps))
+    worst = float(np.fmax.reduce(-steps / values))
     return math.inf if worst <= 0.0 else 1.0 / worst
 
 
@@ -296,20 +313,27 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
     terms = _nonempty(penalties, "penalty") + _nonempty(bounds, "bound")
     if not terms:
         return h, {"objective": 0.0, "steps": 0, "gap": 0.0, "primal": 0.0, "dual": 0.0}
-    rows = [_Rows(t, h, 1.0) for t in terms]
+    rows, offset = [], 0
+    for t in terms:
+        rows.append(_Rows(t, offset))
+        offset = rows[-1].end
+    count = offset
+    s, l = np.empty(count), np.empty(count)
+    for r in rows:
+        r.start(h, 1.0, s, l)
+    f = np.concatenate([b for r in rows for b in r.f])
     width = max(r.band.width for r in rows)
     cost_scale = 1.0 + math.sqrt(sum(float(np.dot(r.cost, r.cost)) for r in rows if r.penalty))
-    rhs_scale = 1.0 + max(float(np.max(np.abs(f))) for r in rows for f in r.rhs()[:2])
-    count = sum(len(s) for r in rows for s in r.s)
+    rhs_scale = 1.0 + max(float(np.max(np.abs(b))) for r in rows for b in r.f[:2])
     best, jammed = (math.inf, h, {}), False  # (merit, h, info) of the best iterate so far
     for step in range(max_steps + 1):
         ys = [r.band(h) for r in rows]
-        rp = [[g + s - f for g, s, f in zip(r.lhs(y), r.s, r.rhs())] for r, y in zip(rows, ys)]
-        rv = [r.dual_v() for r in rows]
-        rh = sum(r.band.transpose(r.l[0] - r.l[1], size) for r in rows)
-        gap = sum(float(np.dot(s, l)) for r in rows for s, l in zip(r.s, r.l))
+        rp = np.concatenate([g for r, y in zip(rows, ys) for g in r.lhs(y)]) + s - f
+        rv = [r.dual_v(l) for r in rows]
+        rh = sum(r.band.transpose(l[r.slices[0]] - l[r.slices[1]], size) for r in rows)
+        gap = float(np.dot(s, l))
         objective = sum(r.objective() for r in rows)
-        primal = max(float(np.max(np.abs(p))) for ps in rp for p in ps)
+        primal = float(np.max(np.abs(rp)))
         dual = math.sqrt(float(np.dot(rh, rh)) + sum(float(np.dot(v, v)) for v in rv if v is not None))
         info = {"objective": objective, "steps": step, "gap": gap, "primal": primal, "dual": dual}
         if not np.isfinite([gap, primal, dual]).all() or not np.isfinite(h).all():
@@ -323,11 +347,12 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
             break
         mu = gap / count
         # Eliminate v row by row: D = l / s per row; kappa, delta and omega per term row (module doc).
-        ds = [[l / s for s, l in zip(r.s, r.l)] for r in rows]
+        ds = l / s
         ab = np.zeros((width, size))
         ab[-1] += 1e-12 * cost_scale  # keeps the factor definite where no row touches a height
         parts = []
-        for r, d in zip(rows, ds):
+        for r in rows:
+            d = r.blocks_of(ds)
             d0 = d[2] if r.floor else 0.0
             if r.penalty:
                 delta = d[0] + d[1] + d0
@@ -342,55 +367,52 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
             break
 
         def direction(rc):
-            """The Newton direction (dh, and per term dv, dl, ds) for complementarity residuals `rc`."""
+            """The Newton direction (dh; dv per term; dl and ds of all rows) for complementarity residuals `rc`."""
+            rho_all = rp - rc / l
             rhs, kept = -rh, []
-            for r, d, p, v, part, c in zip(rows, ds, rp, rv, parts, rc):
-                rho = [a - b / l for a, b, l in zip(p, c, r.l)]
+            for r, v, part in zip(rows, rv, parts):
+                d, rho = r.blocks_of(ds), r.blocks_of(rho_all)
                 beta = None
                 if part is not None:
                     beta = -v + d[0] * rho[0] + d[1] * rho[1] + (d[2] * rho[2] if r.floor else 0.0)
                     rhs = rhs - r.band.transpose(part[0] * beta / part[1] + d[0] * rho[0] - d[1] * rho[1], size)
                 else:
                     rhs = rhs - r.band.transpose(d[0] * rho[0] - d[1] * rho[1], size)
-                kept.append((rho, beta))
+                kept.append((d, rho, beta))
             dh = solve_h(rhs)
-            out = []
-            for r, d, (rho, beta), part, c in zip(rows, ds, kept, parts, rc):
+            dl, dvs = np.empty(count), []
+            for r, (d, rho, beta), part in zip(rows, kept, parts):
                 dy = r.band(dh)
+                b = r.slices
                 if part is not None:
                     dv = (beta - part[0] * dy) / part[1]
-                    dl = [d[0] * (dy - dv + rho[0]), d[1] * (-dy - dv + rho[1])]
+                    dl[b[0]] = d[0] * (dy - dv + rho[0])
+                    dl[b[1]] = d[1] * (-dy - dv + rho[1])
                     if r.floor:
-                        dl.append(d[2] * (-dv + rho[2]))
+                        dl[b[2]] = d[2] * (-dv + rho[2])
                 else:
                     dv = None
-                    dl = [d[0] * (dy + rho[0]), d[1] * (-dy + rho[1])]
-                out.append((dv, dl, [-(q + s * x) / l for q, s, x, l in zip(c, r.s, dl, r.l)]))
-            return dh, out
-
-        def steps(moves):
-            """The primal and dual step lengths to the boundary along `moves`."""
-            return (_longest([s for r in rows for s in r.s], [x for _, _, dsl in moves for x in dsl]),
-                    _longest([l for r in rows for l in r.l], [x for _, dl, _ in moves for x in dl]))
+                    dl[b[0]] = d[0] * (dy + rho[0])
+                    dl[b[1]] = d[1] * (-dy + rho[1])
+                dvs.append(dv)
+            return dh, dvs, dl, -(rc + s * dl) / l
 
         # Predictor (affine scaling), then Mehrotra's centring and second-order corrector.
-        _, aff = direction([[s * l for s, l in zip(r.s, r.l)] for r in rows])
-        alpha_p, alpha_d = (min(1.0, a) for a in steps(aff))
-        mu_aff = sum(float(np.dot(s + alpha_p * x, l + alpha_d * y))
-                     for r, (_, dl, dsl) in zip(rows, aff) for s, l, x, y in zip(r.s, r.l, dsl, dl)) / count
+        _, _, dl_aff, ds_aff = direction(s * l)
+        alpha_p, alpha_d = min(1.0, _longest(s, ds_aff)), min(1.0, _longest(l, dl_aff))
+        mu_aff = float(np.dot(s + alpha_p * ds_aff, l + alpha_d * dl_aff)) / count
         sigma = (mu_aff / mu) ** 3
-        dh, cor = direction([[s * l + x * y - sigma * mu for s, l, x, y in zip(r.s, r.l, dsl, dl)]
-                             for r, (_, dl, dsl) in zip(rows, aff)])
+        dh, dvs, dl, dsl = direction(s * l + ds_aff * dl_aff - sigma * mu)
         # a fraction of the step to the boundary, never a full step: on these degenerate programs a full step can
         # bring slacks so near zero that the next run of steps jams
-        alpha_p, alpha_d = (STEP_FRACTION * min(1.0, a) for a in steps(cor))
+        alpha_p, alpha_d = STEP_FRACTION * min(1.0, _longest(s, dsl)), STEP_FRACTION * min(1.0, _longest(l, dl))
         jammed = max(alpha_p, alpha_d) < JAMMED
         h = h + alpha_p * dh
-        for r, (dv, dl, dsl) in zip(rows, cor):
+        for r, dv in zip(rows, dvs):
             if dv is not None:
                 r.v = r.v + alpha_p * dv
-            r.s = [s + alpha_p * x for s, x in zip(r.s, dsl)]
-            r.l = [l + alpha_d * y for l, y in zip(r.l, dl)]
+        s = s + alpha_p * dsl
+        l = l + alpha_d * dl
     if best[0] <= LOOSE:
         return best[1], {**best[2], "loose": True}
     raise RuntimeError(f"banded LP: no convergence after {info['steps']} steps (gap {info['gap']:.3g}, primal residual "
