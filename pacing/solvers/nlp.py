@@ -149,11 +149,17 @@ def default_ipopt_options(tol: float = 1e-8, *, inertia: bool = False) -> dict:
     * MUMPS with the AMD ordering (``mumps_pivot_order`` 0): the KKT matrix
       of a chain of segments is banded, and AMD finds its fill-free order
       cheaper than MUMPS's automatic choice (the same iterates).
+    * ``mumps_mem_percent`` 20 (default 1000): MUMPS's workspace 20 %
+      above its estimate instead of ten times it.  A chain's KKT matrix
+      has little fill-in, so the smaller workspace is enough; allocating
+      the default cost ~10 % of the realistic NLP's time (Ventoux at 100 m,
+      `benchmarks/bench_realistic.py`), and IPOPT enlarges it and factors
+      again if MUMPS ever asks for more.
     """
     options = {"tol": tol, "constr_viol_tol": 1e-10, "compl_inf_tol": 1e-9, "bound_relax_factor": 0.0,
                "print_level": 0, "sb": "yes", "max_iter": 3000, "mu_strategy": "adaptive",
                "adaptive_mu_globalization": "never-monotone-mode", "min_refinement_steps": 0,
-               "linear_solver": "mumps", "mumps_pivot_order": 0}
+               "linear_solver": "mumps", "mumps_pivot_order": 0, "mumps_mem_percent": 20}
     if inertia:
         options["mu_strategy"] = "monotone"
         del options["adaptive_mu_globalization"]
