@@ -19,14 +19,17 @@ elevations, geodesy, resampling, smoothing) is `pacing.cleaning`'s job.
 * FIT: fitdecode, with CRC checks.  Every ``record`` message; positions are
   semicircles, altitude ``enhanced_altitude`` or ``altitude``.
 
-Memory: XML is parsed as a stream (``iterparse``): each point is read when
-its element ends and then dropped, and the numbers go into typed arrays of
-8 bytes each, so a file takes about the memory of its points, whatever its
-size (``docs/benchmarks.md``, "Memory").  At most
-`pacing.limits.MAX_POINTS` points are read.
+Memory: XML is parsed as a stream: GPX by expat's callbacks, which build
+no tree at all (and take a third less time than ElementTree's events on a
+12,000-point ride), TCX by ``iterparse``, each point read when its element
+ends and then dropped.  The numbers go into typed arrays of 8 bytes each,
+so a file takes about the memory of its points, whatever its size
+(``docs/benchmarks.md``, "Memory").  At most `pacing.limits.MAX_POINTS`
+points are read.
 
-Safety: XML is parsed by defusedxml, which refuses entity declarations and
-external references (no "billion laughs", no reading of local files).
+Safety: entity declarations and external references are refused (no
+"billion laughs", no reading of local files): by defusedxml for TCX, and
+by the same rules and exceptions of defusedxml's on GPX's expat parser.
 The encoding is the one the XML declares (UTF-8, UTF-16 with its byte
 order mark, ISO-8859-1, ...), as the XML standard says.  Every failure is
 an `InputError` with one line naming the file.
@@ -260,29 +263,150 @@ def _fields(el, fields: dict | None) -> dict:
 
 
 # -- GPX ------------------------------------------------------------------------
-def _gpx_point(el, path, k: int, fields: dict | None) -> dict:
-    values = {}
-    for key in ("lat", "lon"):
-        text = el.get(key)
-        try:
-            values[key] = float(text)
-        except (TypeError, ValueError):
-            raise InputError(f"{path}: malformed GPX (point {k}: {key} {text!r} is not a number)") from None
-    ext = []
-    for child in el:
-        tag = _local(child.tag)
-        if tag == "ele":
-            values["ele"] = _number(child.text)
-        elif tag == "time":
-            values["time"] = _posix(child.text)
-        elif tag == "extensions":
-            ext.append(child)
-    if ext:  # no extensions (a course): nothing to search, the columns stay NaN
-        values["power"], values["hr"], values["cad"] = (_search(ext, tags)
-                                                        for tags in (_POWER_TAGS, _HR_TAGS, _CAD_TAGS))
-        if fields:
-            values.update({key: _search(ext, names) for key, names in fields.items()})
-    return values
+def _expat(data: bytes, path, what: str, start, end, text) -> None:
+    """Parse `data` with expat, calling ``start(name, attributes)``, ``end(name)`` and ``text(chars)``.
+
+    Names are ``uri}local`` (namespace processing, as ElementTree's
+    ``{uri}local``).  Entity declarations and external references are
+    refused before they are expanded, by defusedxml's rules (its exception
+    classes).  No tree is built: the handlers keep what they need.
+
+    Raises
+    ------
+    InputError
+        As `_iterparse`.
+    """
+    import pyexpat
+
+    from defusedxml import DefusedXmlException, EntitiesForbidden, ExternalReferenceForbidden
+
+    def entity(name, *args):
+        raise EntitiesForbidden(name, None, None, None, None, None)
+
+    def external(context, base, sysid, pubid):
+        raise ExternalReferenceForbidden(context, base, sysid, pubid)
+
+    parser = pyexpat.ParserCreate(None, "}")
+    parser.buffer_text = True
+    parser.StartElementHandler, parser.EndElementHandler, parser.CharacterDataHandler = start, end, text
+    parser.EntityDeclHandler = parser.UnparsedEntityDeclHandler = entity
+    parser.ExternalEntityRefHandler = external
+    try:
+        parser.Parse(data, True)
+    except InputError:  # a handler's own (a limit, a point that is not a position)
+        raise
+    except DefusedXmlException as exc:
+        raise InputError(f"{path}: refused: {what} with an entity declaration or external reference "
+                         f"({type(exc).__name__})") from None
+    except pyexpat.ExpatError as exc:
+        raise InputError(f"{path}: malformed or truncated {what} ({_one_line(exc)})") from None
+    except (ValueError, LookupError, UnicodeError, RecursionError) as exc:
+        raise InputError(f"{path}: unreadable {what} ({_one_line(exc)})") from None
+
+
+class _GpxReader:
+    """The expat handlers of `parse_gpx`: points, segment and route starts and names, as the elements end.
+
+    Per open element it keeps its local name, its text (the characters
+    before its first child, as ElementTree's ``text``) and its place in
+    document order; per point, its values.  A number in the point's
+    ``<extensions>`` is the first element in document order, of a wanted
+    local name, whose text is a finite number (`_search`'s rule).
+    """
+
+    def __init__(self, path, fields: dict | None):
+        self.path = path
+        extra = tuple(fields or ())
+        self.track, self.route = _Points(path, extra), _Points(path, extra)
+        self.starts = {"trkseg": [], "rte": []}
+        self.names = {"trk": None, "rte": None, "gpx": None}
+        self.wanted: dict = {}  # lower-case local name -> the columns it fills
+        for key, tags in (("power", _POWER_TAGS), ("hr", _HR_TAGS), ("cad", _CAD_TAGS), *(fields or {}).items()):
+            for tag in tags:
+                self.wanted.setdefault(tag, []).append(key)
+        self.local: dict = {}  # expat's name -> local name
+        self.stack, self.order = [], []  # local names and document order of the open elements
+        self.text = None  # the open element's text, while no child has started
+        self.texts = []
+        self.count = 0
+        self.point, self.points, self.depth = None, None, -1  # the point being read, its columns, its depth
+        self.found: dict = {}  # column -> (document order, value) of the point's extensions
+        self.extensions = -1  # depth of the point's <extensions> being read
+
+    def start(self, name, attributes):
+        tag = self.local.get(name)
+        if tag is None:
+            tag = self.local[name] = name.rsplit("}", 1)[-1]
+        stack = self.stack
+        depth = len(stack)
+        parent = stack[-1] if depth else None
+        if self.point is not None:
+            if tag == "extensions" and depth == self.depth + 1:
+                self.extensions = depth
+            keep = self.extensions >= 0 or depth == self.depth + 1  # its extensions' text, or ele and time
+        else:
+            if parent is None and tag != "gpx":
+                raise InputError(f"{self.path}: XML root element is <{tag}>, not <gpx>")
+            if tag in self.starts and parent == ("trk" if tag == "trkseg" else "gpx"):
+                self.starts[tag].append((self.track if tag == "trkseg" else self.route).n)
+            if tag == "trkpt" and parent == "trkseg" or tag == "rtept" and parent == "rte":
+                self.points = self.track if tag == "trkpt" else self.route
+                self.point, self.depth, self.found = self._position(attributes), depth, {}
+            keep = tag == "name"
+        stack.append(tag)
+        self.order.append(self.count)
+        self.count += 1
+        self.text = [] if keep else None
+        self.texts.append(self.text)
+
+    def _position(self, attributes) -> dict:
+        values = {}
+        for key in ("lat", "lon"):
+            text = attributes.get(key)
+            try:
+                values[key] = float(text)
+            except (TypeError, ValueError):
+                raise InputError(f"{self.path}: malformed GPX (point {self.points.n + 1}: {key} {text!r} is not a "
+                                 "number)") from None
+        return values
+
+    def chars(self, data):
+        if self.text is not None:
+            self.text.append(data)
+
+    def end(self, name):
+        tag, order = self.stack.pop(), self.order.pop()
+        parts = self.texts.pop()
+        self.text = None  # what follows is the tail of this element, not its parent's text
+        text = (parts[0] if len(parts) == 1 else "".join(parts)) if parts else None
+        depth = len(self.stack)
+        point = self.point
+        if point is not None:
+            if depth >= self.extensions >= 0:
+                for key in self.wanted.get(tag.lower(), ()):
+                    x = _number(text)
+                    if math.isfinite(x) and order < self.found.get(key, (math.inf,))[0]:
+                        self.found[key] = (order, x)
+                if depth == self.extensions:
+                    self.extensions = -1
+                    for key in ("power", "hr", "cad"):  # an <extensions> read: its columns, found or not
+                        self.found.setdefault(key, (math.inf, math.nan))
+            elif depth == self.depth + 1:
+                if tag == "ele":
+                    point["ele"] = _number(text)
+                elif tag == "time":
+                    point["time"] = _posix(text)
+            elif depth == self.depth:
+                if self.found:
+                    point.update({key: value for key, (_, value) in self.found.items()})
+                self.points.add(point)
+                self.point = None
+            return
+        if tag == "name" and text and text.strip():
+            parent = self.stack[-1] if self.stack else None
+            owner = "gpx" if parent == "metadata" else parent
+            if owner in self.names and self.names[owner] is None:
+                self.names[owner] = " ".join(text.split())
 
 
 def parse_gpx(data: bytes, path="track.gpx", fields: dict | None = None) -> GpsTrack:
@@ -300,43 +424,14 @@ def parse_gpx(data: bytes, path="track.gpx", fields: dict | None = None) -> GpsT
     """
     extra = tuple(fields or ())
     _refuse_many(data, path, (b"trkpt", b"rtept"))
-    track, route = _Points(path, extra), _Points(path, extra)
-    starts = {"trkseg": [], "rte": []}
-    names = {"trk": None, "rte": None, "gpx": None}
-    stack, elements = [], []
-    for event, el in _iterparse(data, path, "GPX"):
-        if event == "start":
-            tag = _local(el.tag)
-            if not stack and tag != "gpx":
-                raise InputError(f"{path}: XML root element is <{tag}>, not <gpx>")
-            if tag in starts and stack and stack[-1] == ("trk" if tag == "trkseg" else "gpx"):
-                starts[tag].append((track if tag == "trkseg" else route).n)
-            stack.append(tag)
-            elements.append(el)
-            continue
-        tag = stack.pop()
-        elements.pop()
-        parent = stack[-1] if stack else None
-        if tag == "trkpt" and parent == "trkseg":
-            track.add(_gpx_point(el, path, track.n + 1, fields))
-        elif tag == "rtept" and parent == "rte":
-            route.add(_gpx_point(el, path, route.n + 1, fields))
-        elif tag == "name" and el.text and el.text.strip():
-            owner = "gpx" if parent == "metadata" else parent
-            if owner in names and names[owner] is None:
-                names[owner] = " ".join(el.text.split())
-            continue
-        else:
-            if tag in ("trkseg", "rte", "trk") and elements:
-                elements[-1].remove(el)
-            continue
-        elements[-1].remove(el)  # the point is read: drop its element
-    if stack:  # pragma: no cover - the parser raises on an unclosed document
-        raise InputError(f"{path}: malformed or truncated GPX")
+    reader = _GpxReader(path, fields)
+    _expat(data, path, "GPX", reader.start, reader.end, reader.chars)
+    track, route = reader.track, reader.route
     kind, points, key = ("track", track, "trkseg") if track.n else ("route", route, "rte")
     if not points.n:
         raise InputError(f"{path}: no track or route points in this GPX file")
-    part_starts = tuple(sorted({s for s in starts[key] if s < points.n}))
+    part_starts = tuple(sorted({s for s in reader.starts[key] if s < points.n}))
+    names = reader.names
     name = names["trk"] or names["rte"] or names["gpx"]
     return _finish(path, "gpx", points, extra, name=name, kind=kind, parts=len(part_starts),
                    part_starts=part_starts)

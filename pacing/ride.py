@@ -18,12 +18,12 @@ lon_deg       WGS84 longitude of the sample [degrees]
 The distance is the device's own (TCX ``DistanceMeters``, usually from a
 wheel sensor or the GPS chip's Doppler track) when every point has one;
 otherwise the geodesic length of the path on WGS84 (`pacing.geodesy`,
-geographiclib).  The speed is the device's (TCX ``TPX/Speed``, GPX
+pyproj).  The speed is the device's (TCX ``TPX/Speed``, GPX
 ``gpxtpx:speed``); nothing is derived here.  The table's ``attrs`` say
 where each came from (``distance_source``, ``speed_source``), the format,
 the start time and how many points without a time stamp were dropped.
 
-Parsing is `pacing.gps`'s: defusedxml for the XML, gpxpy for GPX.  Unlike
+Parsing is `pacing.gps`'s (streaming XML with defusedxml's refusals, fitdecode for FIT).  Unlike
 a course, a ride is not cleaned: the calibration (`pacing.calibrate`)
 decides which samples it trusts.
 """
