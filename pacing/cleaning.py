@@ -263,27 +263,38 @@ def simplify(x_m, y_m, tolerance_m: float = TOLERANCE_M) -> np.ndarray:
 
     A vertex is dropped when the simplified polyline passes within
     `tolerance_m` of it; the first and the last point are always kept.
+    The intervals still to split are split all at once, round after round
+    (each keeps the vertex farthest from its chord, the first of equals),
+    which keeps what the recursion keeps in a few dozen numpy passes.
     """
     x, y = np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float)
     n = len(x)
     keep = np.zeros(n, dtype=bool)
     keep[0] = keep[-1] = True
-    stack = [(0, n - 1)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        dx, dy = x[b] - x[a], y[b] - y[a]
-        px, py = x[a + 1:b] - x[a], y[a + 1:b] - y[a]
+    a, b = np.array([0]), np.array([n - 1])  # the intervals to split: their first and last vertex
+    while True:
+        inner = b - a >= 2
+        a, b = a[inner], b[inner]
+        if not len(a):
+            return np.flatnonzero(keep)
+        counts = b - a - 1
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])  # where each interval's vertices start
+        owner = np.repeat(np.arange(len(a)), counts)
+        i = np.arange(counts.sum()) - first[owner] + a[owner] + 1  # the interior vertices, interval by interval
+        ia, ib = a[owner], b[owner]
+        dx, dy = x[ib] - x[ia], y[ib] - y[ia]
+        px, py = x[i] - x[ia], y[i] - y[ia]
         chord2 = dx * dx + dy * dy
-        t = np.clip((px * dx + py * dy) / chord2, 0.0, 1.0) if chord2 > 0 else np.zeros(len(px))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.where(chord2 > 0, np.clip((px * dx + py * dy) / chord2, 0.0, 1.0), 0.0)
         dist = np.hypot(px - t * dx, py - t * dy)
-        k = int(np.argmax(dist))
-        if dist[k] > tolerance_m:
-            m = a + 1 + k
-            keep[m] = True
-            stack.extend(((a, m), (m, b)))
-    return np.flatnonzero(keep)
+        top = np.maximum.reduceat(dist, first)
+        at_top = np.flatnonzero(dist == top[owner])
+        pick = at_top[np.unique(owner[at_top], return_index=True)[1]]  # the first farthest of each interval
+        far = dist[pick] > tolerance_m
+        m = i[pick][far]
+        keep[m] = True
+        a, b = np.concatenate([a[far], m]), np.concatenate([m, b[far]])
 
 
 def split_long(s_m, segment_length_m: float) -> np.ndarray:

@@ -59,6 +59,42 @@ def test_simplify_keeps_corners_and_drops_straight_points():
     np.testing.assert_array_equal(keep, [0, 100, 200, 300])
 
 
+def _simplify_recursive(x, y, tolerance_m):
+    """Ramer-Douglas-Peucker as its definition reads: split at the farthest vertex (the first of equals), recurse."""
+    keep = {0, len(x) - 1}
+
+    def split(a, b):
+        if b - a < 2:
+            return
+        dx, dy = x[b] - x[a], y[b] - y[a]
+        dist = []
+        for i in range(a + 1, b):
+            px, py = x[i] - x[a], y[i] - y[a]
+            chord2 = dx * dx + dy * dy
+            t = min(max((px * dx + py * dy) / chord2, 0.0), 1.0) if chord2 > 0 else 0.0
+            dist.append(np.hypot(px - t * dx, py - t * dy))
+        k = int(np.argmax(dist))
+        if dist[k] > tolerance_m:
+            keep.add(a + 1 + k)
+            split(a, a + 1 + k)
+            split(a + 1 + k, b)
+
+    split(0, len(x) - 1)
+    return sorted(keep)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_simplify_keeps_what_the_recursion_keeps(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 400))
+    x, y = np.cumsum(rng.normal(size=n)), np.cumsum(rng.normal(size=n))
+    if seed == 3:  # ties and repeated points: a zig-zag on a grid, a point twice
+        x, y = np.round(x), np.round(y)
+        x[n // 2:n // 2 + 2] = x[n // 2]
+    for tolerance in (0.0, 0.7, 3.0):
+        np.testing.assert_array_equal(simplify(x, y, tolerance), _simplify_recursive(x, y, tolerance))
+
+
 def test_split_long_cuts_equal_parts():
     s = split_long([0.0, 250.0, 300.0, 1000.0], 100.0)
     gaps = np.diff(s)
