@@ -113,6 +113,9 @@ class StagedNLP:
         grads = _mapped(ca.Function("grads", [wp, w, q, th], [f, gf]), n, (3,), block)
         jacs = _mapped(ca.Function("jacs", [wp, w, q, th], [g, jac.nz[:]]), n, (3,), block)
         hessians = _mapped(ca.Function("hessians", [wp, w, q, th, sigma, lam], [hess.nz[:]]), n, (3, 4), block)
+        # evaluated once per solve: a plain map (no flat blocks to build)
+        dthetas = ca.Function("dthetas", [wp, w, q, th, sigma, lam],
+                              [ca.gradient(sigma * f + ca.dot(lam, g), th)]).map(n)
         # ---- global symbols -------------------------------------------
         W = ca.MX.sym("W", k, n)
         Q = ca.MX.sym("Q", nq, n)
@@ -179,9 +182,9 @@ class StagedNLP:
         self._warm = {}
         self.options = {k: v for k, v in opts.items() if k != "ipopt"}
         self.solver = ca.nlpsol("pacing", "ipopt", self.problem, opts)
-        # for post-processing (sensitivities): d(lagrangian)/d(theta) per call
-        lag = fsum * LF + ca.dot(LG, gvec)
-        self.dlag_dtheta = ca.Function("dlag_dtheta", [x, p, LF, LG], [ca.gradient(lag, TH)])
+        # for post-processing (sensitivities): d(lagrangian)/d(theta), the sum of the segments' own
+        self.dlag_dtheta = ca.Function("dlag_dtheta", [x, p, LF, LG],
+                                       [ca.sum2(dthetas(WP, W, Q, TH, LF, ca.reshape(LG, m, n)))])
 
     def warm_solver(self, ipopt_options: dict, mu_init: float = 1e-6):
         """An IPOPT instance on the same problem that starts from given primal and dual values.
