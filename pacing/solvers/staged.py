@@ -181,10 +181,19 @@ class StagedNLP:
         self.problem = {"x": x, "p": p, "f": fsum, "g": gvec}
         self._warm = {}
         self.options = {k: v for k, v in opts.items() if k != "ipopt"}
-        self.solver = ca.nlpsol("pacing", "ipopt", self.problem, opts)
+        self._ipopt_options = opts["ipopt"]
+        self._solver = None
         # for post-processing (sensitivities): d(lagrangian)/d(theta), the sum of the segments' own
         self.dlag_dtheta = ca.Function("dlag_dtheta", [x, p, LF, LG],
                                        [ca.sum2(dthetas(WP, W, Q, TH, LF, ca.reshape(LG, m, n)))])
+
+    @property
+    def solver(self):
+        """The IPOPT instance from a given primal start, made when first asked for (a refined course's problem
+        is solved from a primal-dual start only: `warm_solver`)."""
+        if self._solver is None:
+            self._solver = ca.nlpsol("pacing", "ipopt", self.problem, {**self.options, "ipopt": self._ipopt_options})
+        return self._solver
 
     def warm_solver(self, ipopt_options: dict, mu_init: float = 1e-6):
         """An IPOPT instance on the same problem that starts from given primal and dual values.
