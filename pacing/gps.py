@@ -19,17 +19,17 @@ elevations, geodesy, resampling, smoothing) is `pacing.cleaning`'s job.
 * FIT: fitdecode, with CRC checks.  Every ``record`` message; positions are
   semicircles, altitude ``enhanced_altitude`` or ``altitude``.
 
-Memory: XML is parsed as a stream: GPX by expat's callbacks, which build
-no tree at all (and take a third less time than ElementTree's events on a
-12,000-point ride), TCX by ``iterparse``, each point read when its element
-ends and then dropped.  The numbers go into typed arrays of 8 bytes each,
-so a file takes about the memory of its points, whatever its size
+Memory: XML is parsed as a stream, by expat's callbacks (`_XmlStream`):
+no tree is built, each point is read as its element ends (a third less
+time than ElementTree's ``iterparse`` events and a walk of each point's
+element), and the numbers go into typed arrays of 8 bytes each, so a file
+takes about the memory of its points, whatever its size
 (``docs/benchmarks.md``, "Memory").  At most `pacing.limits.MAX_POINTS`
 points are read.
 
-Safety: entity declarations and external references are refused (no
-"billion laughs", no reading of local files): by defusedxml for TCX, and
-by the same rules and exceptions of defusedxml's on GPX's expat parser.
+Safety: entity declarations and external references are refused before
+they are expanded (no "billion laughs", no reading of local files): the
+refusals of defusedxml, made by expat's own handlers (`_expat`).
 The encoding is the one the XML declares (UTF-8, UTF-16 with its byte
 order mark, ISO-8859-1, ...), as the XML standard says.  Every failure is
 an `InputError` with one line naming the file.
@@ -166,17 +166,6 @@ def _posix(value) -> float:
         return math.nan
 
 
-def _search(elements, names: set) -> float:
-    """The first number under `elements` whose local tag name is in `names`."""
-    for root in elements:
-        for el in root.iter():
-            if _local(el.tag).lower() in names:
-                x = _number(el.text)
-                if math.isfinite(x):
-                    return x
-    return math.nan
-
-
 COLUMNS = ("lat", "lon", "ele", "time", "power", "hr", "cad")
 
 
@@ -222,69 +211,41 @@ def _finish(path, fmt: str, points: _Points, extra=(), **kwargs) -> GpsTrack:
 
 
 # -- XML ------------------------------------------------------------------------
-def _iterparse(data: bytes, path, what: str):
-    """``(event, element)`` of a streaming parse without entities or external references.
-
-    Raises
-    ------
-    InputError
-        Not well-formed (a truncated file, say), or an entity declaration or
-        external reference (refused, never expanded).
-    """
-    import defusedxml
-    import defusedxml.ElementTree as DET
-
-    try:
-        yield from DET.iterparse(_io.BytesIO(data), events=("start", "end"), forbid_dtd=False,
-                                 forbid_entities=True, forbid_external=True)
-    except defusedxml.DefusedXmlException as exc:
-        raise InputError(f"{path}: refused: {what} with an entity declaration or external reference "
-                         f"({type(exc).__name__})") from None
-    except DET.ParseError as exc:
-        raise InputError(f"{path}: malformed or truncated {what} ({_one_line(exc)})") from None
-    except (ValueError, LookupError, UnicodeError, RecursionError) as exc:
-        raise InputError(f"{path}: unreadable {what} ({_one_line(exc)})") from None
-
-
 def _refuse_many(data: bytes, path, tags: tuple) -> None:
     """Refuse at once a file whose start tags of points (without a namespace prefix) exceed `MAX_POINTS`.
 
     A count of the bytes ``<tag`` (C speed, a fraction of a second for the
     200 MB limit) instead of a parse that would stop at the limit only
-    after building 5 million elements.  Prefixed tags (``<g:trkpt``) are
-    not counted here; the streaming count of `_Points` still stops them.
+    after reading 5 million points.  Prefixed tags (``<g:trkpt``) are not
+    counted here; the streaming count of `_Points` still stops them.
     """
     if sum(data.count(b"<" + tag) for tag in tags) > MAX_POINTS:
         raise InputError(f"{path}: more than {MAX_POINTS:,} points, the limit of a course or ride file")
 
 
-def _fields(el, fields: dict | None) -> dict:
-    return {key: _search([el], names) for key, names in (fields or {}).items()}
-
-
-# -- GPX ------------------------------------------------------------------------
 def _expat(data: bytes, path, what: str, start, end, text) -> None:
     """Parse `data` with expat, calling ``start(name, attributes)``, ``end(name)`` and ``text(chars)``.
 
     Names are ``uri}local`` (namespace processing, as ElementTree's
-    ``{uri}local``).  Entity declarations and external references are
-    refused before they are expanded, by defusedxml's rules (its exception
-    classes).  No tree is built: the handlers keep what they need.
+    ``{uri}local``).  No tree is built: the handlers keep what they need.
+    An entity declaration (internal, external or unparsed) or a reference to
+    an external entity stops the parse at once: it is never expanded or
+    read.  These are the refusals defusedxml makes for expat.
 
     Raises
     ------
     InputError
-        As `_iterparse`.
+        Not well-formed (a truncated file, say), an entity declaration or
+        external reference (refused, never expanded), or an encoding that
+        cannot be read; a handler's own `InputError` as it is.
     """
     import pyexpat
 
-    from defusedxml import DefusedXmlException, EntitiesForbidden, ExternalReferenceForbidden
-
     def entity(name, *args):
-        raise EntitiesForbidden(name, None, None, None, None, None)
+        raise InputError(f"{path}: refused: {what} with an entity declaration ({name!r}, never expanded)")
 
     def external(context, base, sysid, pubid):
-        raise ExternalReferenceForbidden(context, base, sysid, pubid)
+        raise InputError(f"{path}: refused: {what} with an external entity reference ({sysid!r}, never read)")
 
     parser = pyexpat.ParserCreate(None, "}")
     parser.buffer_text = True
@@ -293,71 +254,133 @@ def _expat(data: bytes, path, what: str, start, end, text) -> None:
     parser.ExternalEntityRefHandler = external
     try:
         parser.Parse(data, True)
-    except InputError:  # a handler's own (a limit, a point that is not a position)
+    except InputError:  # a handler's own (a refusal, a limit, a point that is not a position)
         raise
-    except DefusedXmlException as exc:
-        raise InputError(f"{path}: refused: {what} with an entity declaration or external reference "
-                         f"({type(exc).__name__})") from None
     except pyexpat.ExpatError as exc:
         raise InputError(f"{path}: malformed or truncated {what} ({_one_line(exc)})") from None
     except (ValueError, LookupError, UnicodeError, RecursionError) as exc:
         raise InputError(f"{path}: unreadable {what} ({_one_line(exc)})") from None
 
 
-class _GpxReader:
-    """The expat handlers of `parse_gpx`: points, segment and route starts and names, as the elements end.
+class _XmlStream:
+    """Expat's callbacks (`_expat`) for a reader that keeps only what it reads, element by element.
 
     Per open element it keeps its local name, its text (the characters
-    before its first child, as ElementTree's ``text``) and its place in
-    document order; per point, its values.  A number in the point's
-    ``<extensions>`` is the first element in document order, of a wanted
-    local name, whose text is a finite number (`_search`'s rule).
+    before its first child, as ElementTree's ``text``; only where `opened`
+    asks for it) and its place in document order.  A subclass reads the
+    elements in ``opened(tag, depth, attributes) -> keep the text?`` and
+    ``closed(tag, depth, text, order)``; `root` is the root element's local
+    name and `what` the format named in messages.
     """
 
-    def __init__(self, path, fields: dict | None):
-        self.path = path
-        extra = tuple(fields or ())
-        self.track, self.route = _Points(path, extra), _Points(path, extra)
-        self.starts = {"trkseg": [], "rte": []}
-        self.names = {"trk": None, "rte": None, "gpx": None}
-        self.wanted: dict = {}  # lower-case local name -> the columns it fills
-        for key, tags in (("power", _POWER_TAGS), ("hr", _HR_TAGS), ("cad", _CAD_TAGS), *(fields or {}).items()):
-            for tag in tags:
-                self.wanted.setdefault(tag, []).append(key)
-        self.local: dict = {}  # expat's name -> local name
-        self.stack, self.order = [], []  # local names and document order of the open elements
-        self.text = None  # the open element's text, while no child has started
-        self.texts = []
-        self.count = 0
-        self.point, self.points, self.depth = None, None, -1  # the point being read, its columns, its depth
-        self.found: dict = {}  # column -> (document order, value) of the point's extensions
-        self.extensions = -1  # depth of the point's <extensions> being read
+    root = what = ""
 
-    def start(self, name, attributes):
+    def __init__(self, path):
+        self.path = path
+        self.local: dict = {}  # expat's name -> local name
+        self.stack, self.order, self.texts = [], [], []  # local names, document order and texts of the open elements
+        self.text = None  # the open element's text, while no child has started
+        self.count = 0
+
+    def parse(self, data: bytes) -> None:
+        _expat(data, self.path, self.what, self._start, self._end, self._chars)
+
+    def _start(self, name, attributes):
         tag = self.local.get(name)
         if tag is None:
             tag = self.local[name] = name.rsplit("}", 1)[-1]
-        stack = self.stack
-        depth = len(stack)
-        parent = stack[-1] if depth else None
-        if self.point is not None:
-            if tag == "extensions" and depth == self.depth + 1:
-                self.extensions = depth
-            keep = self.extensions >= 0 or depth == self.depth + 1  # its extensions' text, or ele and time
-        else:
-            if parent is None and tag != "gpx":
-                raise InputError(f"{self.path}: XML root element is <{tag}>, not <gpx>")
-            if tag in self.starts and parent == ("trk" if tag == "trkseg" else "gpx"):
-                self.starts[tag].append((self.track if tag == "trkseg" else self.route).n)
-            if tag == "trkpt" and parent == "trkseg" or tag == "rtept" and parent == "rte":
-                self.points = self.track if tag == "trkpt" else self.route
-                self.point, self.depth, self.found = self._position(attributes), depth, {}
-            keep = tag == "name"
-        stack.append(tag)
+        if not self.stack and tag != self.root:
+            raise InputError(f"{self.path}: XML root element is <{tag}>, not <{self.root}>")
+        keep = self.opened(tag, len(self.stack), attributes)
+        self.stack.append(tag)
         self.order.append(self.count)
         self.count += 1
         self.text = [] if keep else None
         self.texts.append(self.text)
+
+    def _chars(self, data):
+        if self.text is not None:
+            self.text.append(data)
+
+    def _end(self, name):
+        tag, order, parts = self.stack.pop(), self.order.pop(), self.texts.pop()
+        self.text = None  # what follows is the tail of this element, not its parent's text
+        self.closed(tag, len(self.stack), (parts[0] if len(parts) == 1 else "".join(parts)) if parts else None,
+                    order)
+
+    def parent(self):
+        """The local name of the open element (inside `opened`: the new element's parent)."""
+        return self.stack[-1] if self.stack else None
+
+    def opened(self, tag: str, depth: int, attributes: dict) -> bool:
+        raise NotImplementedError
+
+    def closed(self, tag: str, depth: int, text, order: int) -> None:
+        raise NotImplementedError
+
+
+class _Found:
+    """Numbers looked for in subtrees: per column, the first element in document order, of a wanted local name
+    (lower case), whose text is a finite number."""
+
+    def __init__(self, wanted: dict):
+        self.lookup: dict = {}  # lower-case local name -> the columns it fills
+        for key, tags in wanted.items():
+            for tag in tags:
+                self.lookup.setdefault(tag, []).append(key)
+        self.best: dict = {}
+
+    def reset(self) -> None:
+        """Forget what was found (a new point)."""
+        self.best = {}
+
+    def offer(self, tag: str, text, order: int, keys=None) -> None:
+        """An element that ended: a candidate for its columns (of `keys` only, if given)."""
+        for key in self.lookup.get(tag.lower(), ()):
+            if keys is None or key in keys:
+                x = _number(text)
+                if math.isfinite(x) and order < self.best.get(key, (math.inf,))[0]:
+                    self.best[key] = (order, x)
+
+    def value(self, key) -> float:
+        return self.best.get(key, (0, math.nan))[1]
+
+
+# -- GPX ------------------------------------------------------------------------
+class _GpxReader(_XmlStream):
+    """`parse_gpx`'s reader: points, segment and route starts and names, as their elements end.
+
+    A number in a point's ``<extensions>`` is the first element there, in
+    document order, of a wanted local name whose text is a finite number.
+    """
+
+    root, what = "gpx", "GPX"
+
+    def __init__(self, path, fields: dict | None):
+        super().__init__(path)
+        extra = tuple(fields or ())
+        self.fields = extra
+        self.track, self.route = _Points(path, extra), _Points(path, extra)
+        self.starts = {"trkseg": [], "rte": []}
+        self.names = {"trk": None, "rte": None, "gpx": None}
+        self.wanted = {"power": _POWER_TAGS, "hr": _HR_TAGS, "cad": _CAD_TAGS, **(fields or {})}
+        self.point, self.points, self.depth = None, None, -1  # the point being read, its columns, its depth
+        self.found = _Found(self.wanted)
+        self.extensions = -1  # depth of the point's <extensions> being read
+
+    def opened(self, tag, depth, attributes):
+        if self.point is not None:
+            if tag == "extensions" and depth == self.depth + 1:
+                self.extensions = depth
+            return self.extensions >= 0 or depth == self.depth + 1  # its extensions' text, or ele and time
+        parent = self.parent()
+        if tag in self.starts and parent == ("trk" if tag == "trkseg" else "gpx"):
+            self.starts[tag].append((self.track if tag == "trkseg" else self.route).n)
+        if tag == "trkpt" and parent == "trkseg" or tag == "rtept" and parent == "rte":
+            self.points = self.track if tag == "trkpt" else self.route
+            self.point, self.depth = self._position(attributes), depth
+            self.found.reset()
+        return tag == "name"
 
     def _position(self, attributes) -> dict:
         values = {}
@@ -370,40 +393,26 @@ class _GpxReader:
                                  "number)") from None
         return values
 
-    def chars(self, data):
-        if self.text is not None:
-            self.text.append(data)
-
-    def end(self, name):
-        tag, order = self.stack.pop(), self.order.pop()
-        parts = self.texts.pop()
-        self.text = None  # what follows is the tail of this element, not its parent's text
-        text = (parts[0] if len(parts) == 1 else "".join(parts)) if parts else None
-        depth = len(self.stack)
+    def closed(self, tag, depth, text, order):
         point = self.point
         if point is not None:
             if depth >= self.extensions >= 0:
-                for key in self.wanted.get(tag.lower(), ()):
-                    x = _number(text)
-                    if math.isfinite(x) and order < self.found.get(key, (math.inf,))[0]:
-                        self.found[key] = (order, x)
+                self.found.offer(tag, text, order)
                 if depth == self.extensions:
                     self.extensions = -1
-                    for key in ("power", "hr", "cad"):  # an <extensions> read: its columns, found or not
-                        self.found.setdefault(key, (math.inf, math.nan))
             elif depth == self.depth + 1:
                 if tag == "ele":
                     point["ele"] = _number(text)
                 elif tag == "time":
                     point["time"] = _posix(text)
             elif depth == self.depth:
-                if self.found:
-                    point.update({key: value for key, (_, value) in self.found.items()})
+                if self.found.best:
+                    point.update({key: self.found.value(key) for key in self.wanted})
                 self.points.add(point)
                 self.point = None
             return
         if tag == "name" and text and text.strip():
-            parent = self.stack[-1] if self.stack else None
+            parent = self.parent()
             owner = "gpx" if parent == "metadata" else parent
             if owner in self.names and self.names[owner] is None:
                 self.names[owner] = " ".join(text.split())
@@ -422,27 +431,92 @@ def parse_gpx(data: bytes, path="track.gpx", fields: dict | None = None) -> GpsT
         (lower case) to look for in a point's ``<extensions>`` (a ride's
         ``speed``, say); they land in ``GpsTrack.extra``.
     """
-    extra = tuple(fields or ())
     _refuse_many(data, path, (b"trkpt", b"rtept"))
     reader = _GpxReader(path, fields)
-    _expat(data, path, "GPX", reader.start, reader.end, reader.chars)
-    track, route = reader.track, reader.route
-    kind, points, key = ("track", track, "trkseg") if track.n else ("route", route, "rte")
+    reader.parse(data)
+    kind, points, key = ("track", reader.track, "trkseg") if reader.track.n else ("route", reader.route, "rte")
     if not points.n:
         raise InputError(f"{path}: no track or route points in this GPX file")
     part_starts = tuple(sorted({s for s in reader.starts[key] if s < points.n}))
     names = reader.names
-    name = names["trk"] or names["rte"] or names["gpx"]
-    return _finish(path, "gpx", points, extra, name=name, kind=kind, parts=len(part_starts),
-                   part_starts=part_starts)
+    return _finish(path, "gpx", points, reader.fields, name=names["trk"] or names["rte"] or names["gpx"], kind=kind,
+                   parts=len(part_starts), part_starts=part_starts)
 
 
 # -- TCX ------------------------------------------------------------------------
-def _child(el, name):
-    for c in el:
-        if _local(c.tag) == name:
-            return c
-    return None
+class _TcxReader(_XmlStream):
+    """`parse_tcx`'s reader: every ``Trackpoint``, the tracks' starts and the first ``Id`` or ``Name``.
+
+    Of a trackpoint's direct children the first of each name counts
+    (``Position`` with its ``LatitudeDegrees`` and ``LongitudeDegrees``,
+    ``AltitudeMeters``, ``Time``, ``Cadence``); power is looked for in its
+    first ``Extensions``, heart rate as a ``Value`` in its first
+    ``HeartRateBpm``, further fields anywhere under it.
+    """
+
+    root, what = "TrainingCenterDatabase", "TCX"
+    CHILDREN = ("Position", "AltitudeMeters", "Time", "HeartRateBpm", "Cadence", "Extensions")
+
+    def __init__(self, path, fields: dict | None):
+        super().__init__(path)
+        self.fields = tuple(fields or ())
+        self.points = _Points(path, self.fields)
+        self.skipped, self.name, self.starts = 0, None, []
+        self.wanted = {"power": _POWER_TAGS, "hr": {"value"}, **(fields or {})}
+        self.found = _Found(self.wanted)
+        self.depth = -1  # the depth of the trackpoint being read (-1: none)
+        self.seen: set = set()  # the names in `CHILDREN` of its direct children so far
+        self.child_text: dict = {}  # the first AltitudeMeters, Time, Cadence: their text
+        self.position: dict = {}  # the first Position's first LatitudeDegrees, LongitudeDegrees: their text
+        self.branch = None  # the direct child being read, if it is the first of its name in `CHILDREN`
+
+    def opened(self, tag, depth, attributes):
+        if tag == "Track":
+            self.starts.append(self.points.n)
+        if self.depth < 0:
+            if tag == "Trackpoint":
+                self.depth = depth
+                self.seen, self.child_text, self.position = set(), {}, {}
+                self.found.reset()
+            return tag in ("Id", "Name") and self.name is None
+        if depth == self.depth + 1:
+            self.branch = tag if tag in self.CHILDREN and tag not in self.seen else None
+            self.seen.add(tag)
+        return True
+
+    def closed(self, tag, depth, text, order):
+        if self.name is None and tag in ("Id", "Name") and text and text.strip():
+            self.name = " ".join(text.split())
+        if self.depth < 0:
+            return
+        rel = depth - self.depth
+        if rel >= 1 and self.branch in ("Extensions", "HeartRateBpm"):
+            self.found.offer(tag, text, order, ("power",) if self.branch == "Extensions" else ("hr",))
+        if self.fields:
+            self.found.offer(tag, text, order, self.fields)
+        if rel == 2 and self.branch == "Position" and tag in ("LatitudeDegrees", "LongitudeDegrees"):
+            self.position.setdefault(tag, text)
+        elif rel == 1:
+            if tag == self.branch and tag in ("AltitudeMeters", "Time", "Cadence"):
+                self.child_text[tag] = text
+            self.branch = None
+        elif rel == 0:
+            self._point()
+            self.depth = -1
+
+    def _point(self) -> None:
+        if len(self.position) < 2:  # no Position, or one without a latitude or a longitude
+            self.skipped += 1
+            return
+        lat_text, lon_text = self.position["LatitudeDegrees"], self.position["LongitudeDegrees"]
+        values = {"lat": _number(lat_text), "lon": _number(lon_text)}
+        if not (math.isfinite(values["lat"]) and math.isfinite(values["lon"])):
+            raise InputError(f"{self.path}: trackpoint {self.points.n + self.skipped + 1}: latitude {lat_text!r}, "
+                             f"longitude {lon_text!r} are not numbers")
+        text = self.child_text.get
+        values.update(ele=_number(text("AltitudeMeters")), time=_posix(text("Time")), cad=_number(text("Cadence")))
+        values.update({key: self.found.value(key) for key in self.wanted})
+        self.points.add(values)
 
 
 def parse_tcx(data: bytes, path="track.tcx", fields: dict | None = None) -> GpsTrack:
@@ -451,58 +525,15 @@ def parse_tcx(data: bytes, path="track.tcx", fields: dict | None = None) -> GpsT
     `fields` as in `parse_gpx`, looked for anywhere under a ``Trackpoint``
     (``DistanceMeters`` is a child, ``Speed`` sits in the ``TPX`` extension).
     """
-    extra = tuple(fields or ())
-    points = _Points(path, extra)
-    skipped, name, starts = 0, None, []
-    stack, elements = [], []
-    for event, el in _iterparse(data, path, "TCX"):
-        if event == "start":
-            tag = _local(el.tag)
-            if not stack and tag != "TrainingCenterDatabase":
-                raise InputError(f"{path}: XML root element is <{tag}>, not <TrainingCenterDatabase>")
-            if tag == "Track":
-                starts.append(points.n)
-            stack.append(tag)
-            elements.append(el)
-            continue
-        tag = stack.pop()
-        elements.pop()
-        if name is None and tag in ("Id", "Name") and el.text and el.text.strip():
-            name = " ".join(el.text.split())
-        if tag != "Trackpoint":
-            if tag in ("Track", "Lap", "Activity", "Course") and elements:
-                elements[-1].remove(el)
-            continue
-        pos = _child(el, "Position")
-        lat_el = _child(pos, "LatitudeDegrees") if pos is not None else None
-        lon_el = _child(pos, "LongitudeDegrees") if pos is not None else None
-        if lat_el is None or lon_el is None:
-            skipped += 1
-        else:
-            lat, lon = _number(lat_el.text), _number(lon_el.text)
-            if not (math.isfinite(lat) and math.isfinite(lon)):
-                raise InputError(f"{path}: trackpoint {points.n + skipped + 1}: latitude {lat_el.text!r}, "
-                                 f"longitude {lon_el.text!r} are not numbers")
-            alt, t, hr, cad, ext = (_child(el, k) for k in ("AltitudeMeters", "Time", "HeartRateBpm", "Cadence",
-                                                             "Extensions"))
-            values = {
-                "lat": lat, "lon": lon,
-                "ele": _number(alt.text) if alt is not None else math.nan,
-                "time": _posix(t.text) if t is not None else math.nan,
-                "power": _search([ext], _POWER_TAGS) if ext is not None else math.nan,
-                "hr": _search([hr], {"value"}) if hr is not None else math.nan,
-                "cad": _number(cad.text) if cad is not None else math.nan,
-            }
-            values.update(_fields(el, fields))
-            points.add(values)
-        if elements:
-            elements[-1].remove(el)
+    reader = _TcxReader(path, fields)
+    reader.parse(data)
+    points, skipped, starts = reader.points, reader.skipped, reader.starts
     if not points.n:
         what = f"{skipped} trackpoints, none with a position" if skipped else "no trackpoints"
         raise InputError(f"{path}: {what} in this TCX file")
     part_starts = tuple(sorted({s for s in starts if s < points.n})) or (0,)
-    return _finish(path, "tcx", points, extra, name=name, kind="trackpoints", parts=max(len(starts), 1),
-                   points_without_position=skipped, part_starts=part_starts)
+    return _finish(path, "tcx", points, reader.fields, name=reader.name, kind="trackpoints",
+                   parts=max(len(starts), 1), points_without_position=skipped, part_starts=part_starts)
 
 
 # -- FIT ------------------------------------------------------------------------

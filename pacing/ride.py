@@ -23,7 +23,7 @@ pyproj).  The speed is the device's (TCX ``TPX/Speed``, GPX
 where each came from (``distance_source``, ``speed_source``), the format,
 the start time and how many points without a time stamp were dropped.
 
-Parsing is `pacing.gps`'s (streaming XML with defusedxml's refusals, fitdecode for FIT).  Unlike
+Parsing is `pacing.gps`'s (expat's callbacks for the XML, fitdecode for FIT).  Unlike
 a course, a ride is not cleaned: the calibration (`pacing.calibrate`)
 decides which samples it trusts.
 """

@@ -321,6 +321,33 @@ def test_tcx_skips_trackpoints_without_position(tmp_path):
     assert course.meta["recorded"]["power_w_mean"] == pytest.approx(202.5)
 
 
+def test_tcx_reads_the_first_child_of_each_name_and_searches_the_extensions():
+    """ElementTree's reading, element by element: the first Position, AltitudeMeters and Extensions of a
+    trackpoint; heart rate as the HeartRateBpm's Value; power as the first finite number under a power tag of
+    the first Extensions; further fields anywhere under the trackpoint; the first Id or Name."""
+    from pacing.gps import parse_tcx
+
+    point = ('<Trackpoint><Time>2020-01-01T00:00:05Z</Time>'
+             '<Position><LatitudeDegrees>46.5</LatitudeDegrees><LatitudeDegrees>9</LatitudeDegrees>'
+             '<LongitudeDegrees>14.5</LongitudeDegrees></Position>'
+             '<Position><LatitudeDegrees>1</LatitudeDegrees><LongitudeDegrees>2</LongitudeDegrees></Position>'
+             '<AltitudeMeters>501.5</AltitudeMeters><AltitudeMeters>9</AltitudeMeters>'
+             '<HeartRateBpm><Value>151</Value></HeartRateBpm><Cadence>88</Cadence>'
+             '<DistanceMeters>12.5</DistanceMeters>'
+             '<Extensions><TPX><Speed>7.5</Speed><Watts>n/a</Watts><Watts>240</Watts></TPX></Extensions>'
+             '<Extensions><TPX><Watts>999</Watts></TPX></Extensions></Trackpoint>')
+    nopos = '<Trackpoint><Position><LatitudeDegrees>46</LatitudeDegrees></Position><Cadence>1</Cadence></Trackpoint>'
+    doc = ('<TrainingCenterDatabase xmlns="http://www.garmin.com/xmlschemas/TrainingCenterDatabase/v2">'
+           '<Activities><Activity><Name>  the   ride </Name><Id>later</Id><Lap><Track>' + point + nopos +
+           '</Track></Lap></Activity></Activities></TrainingCenterDatabase>')
+    track = parse_tcx(doc.encode(), "t.tcx", fields={"speed": {"speed"}, "distance": {"distancemeters"}})
+    assert track.n_points == 1 and track.points_without_position == 1 and track.name == "the ride"
+    assert (track.lat_deg[0], track.lon_deg[0], track.ele_m[0]) == (46.5, 14.5, 501.5)
+    assert (track.power_w[0], track.heart_rate_bpm[0], track.cadence_rpm[0]) == (240, 151, 88)
+    assert track.extra["speed"][0] == 7.5 and track.extra["distance"][0] == 12.5
+    assert track.time_s[0] == 1577836805.0
+
+
 def test_tcx_course_file(tmp_path):
     course = read_course(write(tmp_path, "course.tcx", tcx_doc([(46 + i * 1e-3, 14, 500, None) for i in range(5)],
                                                                courses=True)))
@@ -381,6 +408,8 @@ BAD_GPS = [
     ("bad-lat.gpx", _good.replace('lat="46.0002"', 'lat="north"'), ["malformed GPX"]),
     ("kml.gpx", '<?xml version="1.0"?><kml><Document/></kml>', ["root element <kml>"]),
     ("truncated.tcx", tcx_doc([(46, 14, 500, None)] * 3)[:-60], ["malformed or truncated TCX"]),
+    ("bomb.tcx", BILLION_LAUGHS.replace("gpx", "TrainingCenterDatabase"), ["refused", "TCX", "entity"]),
+    ("external.tcx", EXTERNAL.replace("gpx", "TrainingCenterDatabase"), ["refused", "TCX", "entity"]),
     ("nopos.tcx", tcx_doc([(None, None, None, None)] * 3), ["3 trackpoints, none with a position"]),
     ("nopoints.tcx", tcx_doc([]), ["no trackpoints"]),
     ("badlat.tcx", tcx_doc([(46, 14, 500, None), ("x", 14, 500, None)]), ["trackpoint 2", "not numbers"]),
