@@ -7,7 +7,8 @@ Run from the repository root::
 1. The done-when command on the recorded Ventoux ride (../shared/tracks/real,
    not redistributable, read from there): ``pacing solve ... --preset
    realistic --fatigue cp3 --segment-length 100``, the whole command in a
-   fresh process, best of 3; and the library call's read and solve times.
+   fresh process, best and median of 5 (the machine's load moves single
+   runs by 10-20 %); and the library call's read and solve times.
    Then what a rider runs (`RIDER_COMMAND`: the preset's W'bal, with the
    targets and the gain-kept curve of ``--out``), once, wall and CPU.
 2. `Model.realistic(fatigue="cp3")` on the proxy resampled to 10,000 and
@@ -42,8 +43,10 @@ RIDER_COMMAND = ["pacing", "solve", "../shared/tracks/real/ventoux-bedoin-nesque
                  "amateur-75kg-cp250", "--preset", "realistic", "--json", "--out"]
 
 
-def whole_command(repeats: int = 3):
-    """`COMMAND` in fresh processes, best of `repeats`, with byte-compiled modules as after an installation.
+def whole_command(repeats: int = 5):
+    """`COMMAND` in fresh processes, the best and the median of `repeats` [s], and the summary.
+
+    Modules are byte-compiled as after an installation.
 
     Python writes them on a first run unless ``PYTHONDONTWRITEBYTECODE`` is
     set (as on some CI machines): it is lifted for the command, so that the
@@ -51,17 +54,18 @@ def whole_command(repeats: int = 3):
     """
     import os
 
+    import statistics
+
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    best, out = None, None
+    times, out = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
         run = subprocess.run([sys.executable, "-m", *COMMAND], cwd=ROOT, capture_output=True, text=True, env=env)
-        seconds = time.perf_counter() - t0
+        times.append(time.perf_counter() - t0)
         if run.returncode != 0:
             raise SystemExit(f"{' '.join(COMMAND)} failed: {run.stderr.strip()}")
-        if best is None or seconds < best:
-            best, out = seconds, json.loads(run.stdout)
-    return best, out
+        out = json.loads(run.stdout)
+    return min(times), statistics.median(times), out
 
 
 def rider_command():
@@ -110,12 +114,13 @@ def main() -> int:
     rider = load_rider(RIDER)
     lines = []
     # ---- 1. the done-when command ------------------------------------------
-    seconds, summary = whole_command()
+    seconds, median, summary = whole_command()
     read_s, solve_s, result = library_parts(rider)
     lines += ["### The Ventoux ride at 100 m, realistic physics with CP3", "",
-              f"`{' '.join(COMMAND)}`: **{seconds:.2f} s** the whole command (best of 3, modules byte-compiled; "
-              f"target < 2 s: "
-              f"{'met' if seconds < 2 else 'NOT met'}), certified_global {summary['certified_global']}, "
+              f"`{' '.join(COMMAND)}`: **{seconds:.2f} s** the whole command (best of 5, median {median:.2f} s, "
+              f"modules byte-compiled; target < 2 s: "
+              f"{'NOT met' if seconds >= 2 else 'met' if median < 2 else 'met by the best run only'}), "
+              f"certified_global {summary['certified_global']}, "
               f"{summary['total_time_s']:.1f} s, {summary['iterations']} IPOPT iterations, "
               f"{summary['segments']} segments after refinement (1,989 before).  In the library: reading and "
               f"cleaning the GPX {read_s:.2f} s, `nlp.solve` {solve_s:.2f} s (rounds of IPOPT iterations: "
