@@ -19,14 +19,11 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 
-def _dm_sparse(m: sp.spmatrix) -> ca.DM:
-    m = sp.csc_matrix(m)
-    m.sort_indices()
-    pattern = ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist())
-    return ca.DM(pattern, m.data.tolist())
+def _selection(rows, cols, shape) -> ca.DM:
+    """The 0/1 matrix with ones at the (unique) entries (rows, cols): it adds local entries into global ones."""
+    return ca.DM(_pattern(np.asarray(rows), np.asarray(cols), shape)[0], 1.0)
 
 
 def _pattern(rows, cols, shape):
@@ -146,25 +143,20 @@ class StagedNLP:
         # gradient of f: sum of local gradients
         gvar = var_index(np.arange(2 * k))                      # n x 2k
         keep = gvar.ravel() >= 0
-        Ag = sp.csc_matrix((np.ones(keep.sum()), (gvar.ravel()[keep], np.flatnonzero(keep))),
-                           shape=(nx, n * 2 * k))
-        grad = ca.mtimes(_dm_sparse(Ag), ca.vec(GF))
+        grad = ca.mtimes(_selection(gvar.ravel()[keep], np.flatnonzero(keep), (nx, n * 2 * k)), ca.vec(GF))
         # Jacobian of g: every local entry is its own global entry
         jrow = (seg[:, None] * m + np.asarray(jr)[None, :]).ravel()
         jcol = var_index(jc).ravel()
         keep = jcol >= 0
         jpat, jidx = _pattern(jrow[keep], jcol[keep], (ng, nx))
-        Aj = sp.csc_matrix((np.ones(keep.sum()), (jidx, np.flatnonzero(keep))), shape=(jpat.nnz(), len(jrow)))
-        jac_nz = ca.mtimes(_dm_sparse(Aj), ca.vec(J))
+        jac_nz = ca.mtimes(_selection(jidx, np.flatnonzero(keep), (jpat.nnz(), len(jrow))), ca.vec(J))
         # Hessian: overlapping local blocks add up; keep the upper triangle
         hrow, hcol = var_index(hr).ravel(), var_index(hc).ravel()
         keep = (hrow >= 0) & (hcol >= 0)
         r, c = np.minimum(hrow, hcol)[keep], np.maximum(hrow, hcol)[keep]
         uniq, inverse = np.unique(r * nx + c, return_inverse=True)
         hpat, hidx = _pattern(uniq // nx, uniq % nx, (nx, nx))
-        Ah = sp.csc_matrix((np.ones(keep.sum()), (hidx[inverse], np.flatnonzero(keep))),
-                           shape=(hpat.nnz(), n * len(hr)))
-        hess_nz = ca.mtimes(_dm_sparse(Ah), ca.vec(H))
+        hess_nz = ca.mtimes(_selection(hidx[inverse], np.flatnonzero(keep), (hpat.nnz(), n * len(hr))), ca.vec(H))
         fsum = ca.sum2(F)
         gvec = ca.vec(G)
         opts = {
