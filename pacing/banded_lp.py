@@ -186,7 +186,7 @@ class _Rows:
         return [a[k] for k in self.slices]
 
     def objective(self) -> float:
-        return float(np.dot(self.cost, self.v)) if self.penalty else 0.0
+        return _dot(self.cost, self.v) if self.penalty else 0.0
 
     def dual_v(self, l):
         """The dual residual of v: its cost less the multipliers of its rows (each row has -1 on v)."""
@@ -224,13 +224,13 @@ def _factor(ab: np.ndarray):
         """`raw`, and up to `REFINEMENTS` steps of iterative refinement while each halves the residual."""
         x = raw(b)
         r = b - _band_times(ab, x)
-        size = float(np.linalg.norm(r))
+        size = math.sqrt(_dot(r, r))
         for _ in range(REFINEMENTS):
             trial = x + raw(r)
             r_trial = b - _band_times(ab, trial)
-            if not float(np.linalg.norm(r_trial)) < 0.5 * size:
+            if not math.sqrt(_dot(r_trial, r_trial)) < 0.5 * size:
                 break
-            x, r, size = trial, r_trial, float(np.linalg.norm(r_trial))
+            x, r, size = trial, r_trial, math.sqrt(_dot(r_trial, r_trial))
         return x
 
     return solve
@@ -244,6 +244,16 @@ def _band_times(ab: np.ndarray, x: np.ndarray) -> np.ndarray:
         y[:-d] += ab[u - d, d:] * x[d:]
         y[d:] += ab[u - d, d:] * x[:-d]
     return y
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """The dot product by numpy's pairwise summation, not BLAS: the same bits whatever BLAS's thread count.
+
+    OpenBLAS splits a long dot product over its threads (the vectors of all rows pass 10,000 entries), and
+    the order of the partial sums then moves the last bits of the iterates with the number of threads, so a
+    profile read by the CLI and by the web's worker could differ.
+    """
+    return float(np.add.reduce(a * b))
 
 
 def _longest(values: np.ndarray, steps: np.ndarray) -> float:
@@ -323,7 +333,7 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
         r.start(h, 1.0, s, l)
     f = np.concatenate([b for r in rows for b in r.f])
     width = max(r.band.width for r in rows)
-    cost_scale = 1.0 + math.sqrt(sum(float(np.dot(r.cost, r.cost)) for r in rows if r.penalty))
+    cost_scale = 1.0 + math.sqrt(sum(_dot(r.cost, r.cost) for r in rows if r.penalty))
     rhs_scale = 1.0 + max(float(np.max(np.abs(b))) for r in rows for b in r.f[:2])
     best, jammed = (math.inf, h, {}), False  # (merit, h, info) of the best iterate so far
     for step in range(max_steps + 1):
@@ -331,10 +341,10 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
         rp = np.concatenate([g for r, y in zip(rows, ys) for g in r.lhs(y)]) + s - f
         rv = [r.dual_v(l) for r in rows]
         rh = sum(r.band.transpose(l[r.slices[0]] - l[r.slices[1]], size) for r in rows)
-        gap = float(np.dot(s, l))
+        gap = _dot(s, l)
         objective = sum(r.objective() for r in rows)
         primal = float(np.max(np.abs(rp)))
-        dual = math.sqrt(float(np.dot(rh, rh)) + sum(float(np.dot(v, v)) for v in rv if v is not None))
+        dual = math.sqrt(_dot(rh, rh) + sum(_dot(v, v) for v in rv if v is not None))
         info = {"objective": objective, "steps": step, "gap": gap, "primal": primal, "dual": dual}
         if not np.isfinite([gap, primal, dual]).all() or not np.isfinite(h).all():
             break
@@ -400,7 +410,7 @@ def _solve(size, penalties, bounds, start, tolerance, max_steps):
         # Predictor (affine scaling), then Mehrotra's centring and second-order corrector.
         _, _, dl_aff, ds_aff = direction(s * l)
         alpha_p, alpha_d = min(1.0, _longest(s, ds_aff)), min(1.0, _longest(l, dl_aff))
-        mu_aff = float(np.dot(s + alpha_p * ds_aff, l + alpha_d * dl_aff)) / count
+        mu_aff = _dot(s + alpha_p * ds_aff, l + alpha_d * dl_aff) / count
         sigma = (mu_aff / mu) ** 3
         dh, dvs, dl, dsl = direction(s * l + ds_aff * dl_aff - sigma * mu)
         # a fraction of the step to the boundary, never a full step: on these degenerate programs a full step can

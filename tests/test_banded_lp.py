@@ -123,3 +123,31 @@ def test_empty_and_free_rows_change_nothing():
         bl.solve(size, [bl.Penalty(pin, z, -cost)])
     with pytest.raises(ValueError, match="not positive"):
         bl.solve(size, [bl.Penalty(pin, z, cost)], [bl.Bound(d2, np.zeros(size - 2), np.zeros(size - 2))])
+
+
+def test_the_same_bits_whatever_blas_threads():
+    """A program of 30,000 rows solved under 1 and under 2 OpenBLAS threads gives the same heights, bit for bit:
+    the run's reductions do not go through BLAS, which splits a long dot product over its threads."""
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import hashlib, numpy as np
+from pacing import banded_lp as bl
+rng = np.random.default_rng(5)
+n = 12000
+s = np.sort(rng.uniform(0, n - 1, n))
+z = np.cumsum(rng.normal(0, 0.3, n)) + np.where(rng.uniform(size=n) < 0.01, 30.0, 0.0)
+h, info = bl.solve(n, [bl.Penalty(bl.interpolation(0.0, 1.0, n, s), z, np.ones(n)),
+                       bl.Penalty(bl.difference(n, 2), np.zeros(n - 2), np.full(n - 2, 5.0))],
+                   [bl.Bound(bl.difference(n, 1), np.zeros(n - 1), np.full(n - 1, 2.0))])
+print(info["steps"], hashlib.sha256(h.tobytes()).hexdigest())
+"""
+    runs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads)
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+        assert out.returncode == 0, out.stderr
+        runs.append(out.stdout.strip())
+    assert runs[0] == runs[1]
