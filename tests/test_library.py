@@ -345,3 +345,26 @@ def test_the_cli_solves_with_one_blas_thread_unless_told_otherwise():
 
     # CasADi's OpenBLAS, loaded by the first solve, starts threads of its own only when told to
     assert added() == added(OPENBLAS_NUM_THREADS="1") < added(OPENBLAS_NUM_THREADS="2")
+
+
+def test_a_command_imports_only_its_own_module():
+    """`get_parser(command)` registers the module of that command alone, and the table of modules and commands
+    is what the modules register; a fresh interpreter running `solve` never imports calibrate's modules."""
+    import subprocess
+    import sys
+
+    from pacing.cli import COMMANDS
+
+    def names(parser):
+        return list(parser._subparsers._group_actions[0].choices)
+
+    every = [name for commands in COMMANDS.values() for name in commands]
+    assert names(get_parser()) == every and names(get_parser("no such command")) == every
+    for commands in COMMANDS.values():
+        for name in commands:
+            assert names(get_parser(name)) == list(commands)
+    check = ("import sys, contextlib, io\nfrom pacing.cli import main\nwith contextlib.redirect_stdout(io.StringIO()):\n"
+             "    try:\n        main(['solve', '--help'])\n    except SystemExit:\n        pass\n"
+             "print(sorted(m for m in sys.modules if m.startswith(('pacing.calibrate', 'pacing.cli.calibrate'))))")
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -12,16 +12,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import os
 import sys
 import warnings
 
 from .. import __version__
 from ..errors import PacingError, SolveError
-from . import batch, calibrate, demo, profile, replay, review, serve, solve
 
-#: The command modules, in the order ``--help`` lists them.
-COMMANDS = (solve, demo, serve, batch, calibrate, replay, profile, review)
+#: The command modules (of this package), in the order ``--help`` lists them, and the commands each registers.
+COMMANDS = {"solve": ("simulate", "solve", "compare"), "demo": ("demo",), "serve": ("serve",), "batch": ("batch",),
+            "calibrate": ("calibrate",), "replay": ("replay",), "profile": ("profile",), "review": ("review",)}
 
 
 class Parser(argparse.ArgumentParser):
@@ -31,12 +32,17 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"pacing: error: {_one_line(message)} (see '{self.prog} --help')\n")
 
 
-def get_parser() -> argparse.ArgumentParser:
+def get_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of `command` alone (its module only is imported: a command's start).
+
+    A name that is no command gets the whole parser, whose error lists them all.
+    """
     parser = Parser(prog="pacing", description="Optimal pacing of a cyclist over a known course.")
     parser.add_argument("--version", action="version", version=f"pacing {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    for module in COMMANDS:
-        module.register(sub)
+    modules = [m for m, names in COMMANDS.items() if command in names] or list(COMMANDS)
+    for module in modules:
+        importlib.import_module(f".{module}", __name__).register(sub)
     return parser
 
 
@@ -98,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     # for up to twice the CPU (measured in the commit that set this), and that core belongs to the batch's and
     # the web's other solves.  OPENBLAS_NUM_THREADS set by the user wins (docs/cli.md).
     os.environ.setdefault("OPENBLAS_NUM_THREADS", BLAS_THREADS)
-    parser = get_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = get_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     debug = getattr(args, "debug", False)
     try:
