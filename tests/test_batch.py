@@ -488,3 +488,26 @@ def test_batch_200_full_size_checks(tmp_path):
     done = subprocess.run([sys.executable, str(script), "--work", str(tmp_path)], env=_env(),
                           capture_output=True, text=True, timeout=1800)
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_a_signal_waits_for_the_case_file_being_written():
+    """Inside `deferred` the handler only notes the signal, and the block's end raises it once; outside it
+    raises at once, and after the first (or `hold`) signals are ignored."""
+    from pacing.batch import BatchInterrupted, _Signals
+
+    state = _Signals()
+    done = []
+    with pytest.raises(BatchInterrupted) as caught:
+        with state.deferred():
+            state.handler(signal.SIGTERM, None)
+            state.handler(signal.SIGINT, None)
+            done.append("written")
+    assert done == ["written"] and caught.value.signum == signal.SIGTERM
+    state.handler(signal.SIGINT, None)  # the first was raised: the rest are ignored
+    fresh = _Signals()
+    with pytest.raises(BatchInterrupted):
+        fresh.handler(signal.SIGINT, None)
+    held = _Signals()
+    held.hold()
+    with held.deferred():
+        held.handler(signal.SIGTERM, None)

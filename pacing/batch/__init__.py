@@ -128,18 +128,42 @@ class BatchInterrupted(KeyboardInterrupt):
 
 
 class _Signals:
-    """SIGINT and SIGTERM raise `BatchInterrupted` once; after that, or after `hold`, they are ignored."""
+    """SIGINT and SIGTERM raise `BatchInterrupted` once; after that, or after `hold`, they are ignored.
+
+    Inside `deferred` a signal waits for the block's end, so that a case file is written whole (or not begun):
+    raised between ``mkstemp`` and the ``try`` that removes its file on failure, it would leave a temporary
+    file behind.
+    """
 
     def __init__(self):
         self.fired = []
+        self.deferring = False
+        self.pending = None
 
     def hold(self) -> None:
         self.fired.append(None)
 
     def handler(self, signum, frame):
-        if not self.fired:
-            self.fired.append(signum)
-            raise BatchInterrupted(signum)
+        if self.fired:
+            return
+        if self.deferring:
+            if self.pending is None:
+                self.pending = signum
+            return
+        self.fired.append(signum)
+        raise BatchInterrupted(signum)
+
+    @contextmanager
+    def deferred(self):
+        """Signals wait until the block ends (then the first of them is raised)."""
+        self.deferring = True
+        try:
+            yield
+        finally:
+            self.deferring = False
+        if self.pending is not None and not self.fired:
+            self.fired.append(self.pending)
+            raise BatchInterrupted(self.pending)
 
 
 @contextmanager
@@ -275,9 +299,10 @@ def _run(m: Manifest, out: Path, cases_dir: Path, executor, quiet: bool, reuse: 
                 for output in executor.run(tasks):
                     case = by_id[output["id"]]
                     record = case_record(case, m.courses[case.course], output)
-                    write_json_atomic(cases_dir / f"{case.id}.json", record)
-                    records[case.id] = record
-                    n_run += 1
+                    with signals.deferred():  # the case file whole, and counted
+                        write_json_atomic(cases_dir / f"{case.id}.json", record)
+                        records[case.id] = record
+                        n_run += 1
                     bar.update(1)
         except BatchInterrupted as exc:
             interrupted = signal.Signals(exc.signum).name
